@@ -22,6 +22,7 @@ from reports.tables import (
 from reports.template import figure_html
 from reports.transients import transient_figures
 from reports.tree_plot import tree_figure
+from reports.tree_view import explorer_html
 
 Section = tuple[str, str, str]
 RESIDUAL_TOL = 1e-6  # leaves + errored + pruned must sum to one within this (DET engine issue)
@@ -59,7 +60,14 @@ def headline(run: RunData) -> Section:
 
 
 def event_tree(run: RunData) -> Section:
-    parts = [figure_html(tree_figure(run.branches))]
+    intro = (
+        "<p>The whole tree, folded: click a node to open it and to see its path, probabilities, "
+        "outcome, deciding rule, metrics, mitigation and transient. Bar length: log10 of the "
+        "probability per flight; colours: share of each outcome class. The search box matches "
+        "fault names, times and phases (all words); the sums are over the leaves shown. The "
+        "static figure after it is the printable view of the top of the tree.</p>"
+    )
+    parts = [intro, explorer_html(run), figure_html(tree_figure(run.branches))]
     for cls in analysis.SEVERE:
         paths = analysis.most_probable_paths(run, cls)
         parts.append(f"<h3>Most probable paths to {cls}</h3>")
@@ -100,13 +108,13 @@ def nominal(run: RunData) -> Section:
 def transients(run: RunData) -> Section:
     parts = []
     for cls in analysis.SEVERE:
-        ids = analysis.shown_branches(run, cls)
+        ids = analysis.shown_branches(run, cls, n=len(run.branch_ts))
         parts.append(f"<h3>{cls}</h3>")
         figs = transient_figures(run.branches, run.branch_ts, ids, run.nominal)
-        parts += [figure_html(f) for f in figs] or [
+        parts += [figure_html(f, f"transient-{b}") for b, f in zip(ids, figs)] or [
             f'<p class="na">No {cls} branch has a time series in this run.</p>'
         ]
-    return "transients", "Transients of the most probable shown branches per class", "".join(parts)
+    return "transients", "Transients of the recorded branches per class", "".join(parts)
 
 
 def _scalar_rows(d: dict, skip: tuple[str, ...] = ()) -> list[list[str]]:

@@ -1,5 +1,6 @@
 """The HTML page: inline CSS, a table of contents, sections; one tiny inline script makes the
-tables sortable (works offline, the page reads fine without it). No external resources.
+tables sortable and the tree view's script (assets/tree.js) draws the interactive event trees
+(both work offline, the page reads fine without them). No external resources.
 """
 
 from __future__ import annotations
@@ -7,6 +8,7 @@ from __future__ import annotations
 import html
 
 from reports.figures import OUTCOME_COLOURS, Figure, Skipped
+from reports.tree_view import TREE_CSS, TREE_JS
 
 CSS = """
 body{font-family:"DejaVu Sans",Arial,sans-serif;margin:0 auto;max-width:1400px;
@@ -28,7 +30,7 @@ figcaption{font-size:13px;color:#455a64}
 .warn{background:#ffebee;border-left:4px solid #c62828;padding:6px 10px}
 pre{background:#f5f5f5;padding:10px;overflow-x:auto;font-size:12px}
 """
-CSS += "".join(
+CSS += TREE_CSS + "".join(
     f"td.o-{k}{{border-left:6px solid {c};font-weight:bold}}\n" for k, c in OUTCOME_COLOURS.items()
 )
 
@@ -51,13 +53,15 @@ document.querySelectorAll('table.sortable th').forEach(function (th, i) {
 """
 
 
-def figure_html(fig: Figure | Skipped) -> str:
-    """A figure with caption, or the note saying why it is not shown."""
+def figure_html(fig: Figure | Skipped, anchor: str = "") -> str:
+    """A figure with caption (element id ``anchor`` if given), or the note saying why it is not
+    shown."""
     if isinstance(fig, Skipped):
         return f'<p class="na"><b>{html.escape(fig.title)}</b>: {html.escape(fig.reason)}.</p>'
     title = html.escape(fig.title)
+    ident = f' id="{html.escape(anchor)}"' if anchor else ""
     return (
-        f'<figure><img alt="{title}" src="{fig.uri}">'
+        f'<figure{ident}><img alt="{title}" src="{fig.uri}">'
         f"<figcaption><b>{title}.</b> {html.escape(fig.caption)}</figcaption></figure>"
     )
 
@@ -74,5 +78,5 @@ def page(title: str, subtitle: str, sections: list[tuple[str, str, str]]) -> str
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         f"<title>{title}</title><style>{CSS}</style></head><body><h1>{title}</h1>"
         f"<p>{html.escape(subtitle)}</p><nav><ol>{toc}</ol></nav>{body}"
-        f"<script>{SORT_JS}</script></body></html>\n"
+        f"<script>{SORT_JS}</script><script>{TREE_JS}</script></body></html>\n"
     )
