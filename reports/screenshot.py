@@ -55,9 +55,14 @@ def _run_browser(args: list[str], timeout_s: float) -> subprocess.CompletedProce
     return proc
 
 
-def rendered_dom(html_path: str | Path, timeout_s: float = 60.0) -> str:
-    """The page's DOM after its scripts ran (checks the inline sort script in a real browser)."""
-    return _run_browser(["--dump-dom", Path(html_path).resolve().as_uri()], timeout_s).stdout
+def rendered_dom(
+    html_path: str | Path, fragment: str = "", timeout_s: float = 60.0, budget_ms: int = 10000
+) -> str:
+    """The page's DOM after its scripts ran, opened at ``#fragment`` if given; ``budget_ms`` of
+    virtual time lets promises (the tree view's decompression) settle before the dump."""
+    url = Path(html_path).resolve().as_uri() + (f"#{fragment}" if fragment else "")
+    args = [f"--virtual-time-budget={budget_ms}", "--dump-dom", url]
+    return _run_browser(args, timeout_s).stdout
 
 
 def screenshot(
@@ -66,12 +71,20 @@ def screenshot(
     width: int = 1400,
     height: int = 4000,
     timeout_s: float = 120.0,
+    fragment: str = "",
 ) -> Path:
-    """Render ``html_path`` (a file on disk) at ``width`` x ``height`` px into ``png_path``."""
+    """Render ``html_path`` (a file on disk, at ``#fragment`` if given) at ``width`` x ``height``
+    px into ``png_path``."""
     html_path, png_path = Path(html_path).resolve(), Path(png_path).resolve()
     png_path.parent.mkdir(parents=True, exist_ok=True)
     png_path.unlink(missing_ok=True)  # a stale picture must not pass for a new one
-    args = [f"--screenshot={png_path}", f"--window-size={width},{height}", html_path.as_uri()]
+    url = html_path.as_uri() + (f"#{fragment}" if fragment else "")
+    args = [
+        f"--screenshot={png_path}",
+        f"--window-size={width},{height}",
+        "--virtual-time-budget=10000",
+        url,
+    ]
     _run_browser(args, timeout_s)
     if not png_path.is_file():
         raise ScreenshotError(f"the browser wrote no {png_path}")

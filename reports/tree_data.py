@@ -27,9 +27,9 @@ METRIC_DIGITS = 6  # significant digits of the metrics shown in the detail panel
 
 
 def pack(obj: object) -> str:
-    """Compact JSON of ``obj``, zlib-compressed (level 9), base64 text."""
+    """Compact JSON of ``obj``, zlib-compressed (level 6), base64 text."""
     text = json.dumps(obj, separators=(",", ":"), allow_nan=False)
-    return base64.b64encode(zlib.compress(text.encode(), 9)).decode("ascii")
+    return base64.b64encode(zlib.compress(text.encode(), 6)).decode("ascii")
 
 
 def split_fault(fault: str) -> tuple[str, str, str]:

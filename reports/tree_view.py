@@ -20,6 +20,6 @@ def explorer_html(run: RunData, key: str = "tree-data") -> str:
     data = json.dumps(tree_payload(run), separators=(",", ":")).replace("</", "<\\/")
     return (
         f'<script type="application/json" id="{key}">{data}</script>'
-        f'<div class="det-tree" data-src="{key}"><noscript>The interactive tree needs '
+        f'<div class="det-tree" data-payload="{key}"><noscript>The interactive tree needs '
         "JavaScript; the static figure below shows the top of the tree.</noscript></div>"
     )

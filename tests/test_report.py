@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import base64
 import json
+import math
 import re
 import subprocess
 import sys
+import time
+import zlib
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -21,7 +24,10 @@ from reports.build import build_report
 from reports.cli import report_main
 from reports.run_folder import load_run
 from reports.screenshot import find_browser, is_blank, picture_stats, rendered_dom, screenshot
+from reports.tree_data import tree_payload
+from tests.big_run import write_big_run
 from tests.report_fixture import MISSION_S, write_run_folder
+from tests.tree_dom import TreeDom, class_mass, leaves_matching, relative_gap
 
 ROOT = Path(__file__).resolve().parents[1]
 SEVERITY_WORDS = (
@@ -321,3 +327,86 @@ def test_inline_sort_script_sorts_numbers_in_chromium(tmp_path):
     dom = rendered_dom(tmp_path / "sort.html")
     names = re.findall(r"<tr><td>(\w)</td>", dom)
     assert names == ["c", "b", "a"]  # ascending: NaN (em dash) first, then 2e-9, then 1e-3
+
+
+CHROMIUM = pytest.mark.skipif(
+    find_browser() is None, reason="chromium not installed (apt-get install -y chromium)"
+)
+
+
+def test_tree_data_holds_every_leaf_with_its_mass(electric):
+    run = load_run(electric)
+    payload = tree_payload(run)
+    idx = json.loads(zlib.decompress(base64.b64decode(payload["index"])))
+    leaves = run.leaves
+    assert sorted(idx["id"]) == sorted(leaves["branch_id"]) and payload["n_leaves"] == len(leaves)
+    assert idx["m"] == sorted(idx["m"], reverse=True)  # most probable first
+    by_id = leaves.set_index("branch_id")
+    assert idx["depth"] == [len(by_id.at[b, "fault_path"]) for b in idx["id"]]
+    assert sum(idx["depth"]) == len(idx["steps"]["window"])
+    catastrophic = analysis.CLASSES.index("catastrophic")
+    mass = math.fsum(m for m, c in zip(idx["m"], idx["cls"]) if c == catastrophic)
+    assert relative_gap(mass, class_mass(leaves, "catastrophic")) < 1e-12
+    first = json.loads(zlib.decompress(base64.b64decode(payload["details"][0])))
+    top = by_id.loc[idx["id"][0]]
+    assert first["decided_by"][0] == top["decided_by"] and first["mitigation"][0] == top["mitigation"]
+    assert first["metrics"]["max_attitude"][0] == pytest.approx(top["max_attitude"], rel=1e-5)
+
+
+@CHROMIUM
+def test_tree_view_draws_one_element_per_visible_node(electric):
+    dom = TreeDom(rendered_dom(electric / "report.html"))
+    assert dom.view.get("data-ready") == "1", dom.view
+    leaves = load_run(electric).leaves
+    first = {p[0].split(".")[0] for p in leaves["fault_path"] if len(p)}
+    ended = (leaves["depth"] == 0).any()
+    # folded: the root is open, so its children are shown: one per first-fault component
+    assert len(dom.nodes) == 1 + len(first) + ended == int(dom.tree.get("data-visible", -1))
+    labels = {n["data-key"] for n in dom.nodes}
+    assert len(labels) == len(dom.nodes)
+    root = dom.nodes[0]
+    assert float(root["data-mass"]) == pytest.approx(math.fsum(leaves["abs_probability"]))
+
+
+@CHROMIUM
+def test_tree_search_rshaft_shows_rotor_shaft_paths_and_their_mass(electric):
+    dom = TreeDom(rendered_dom(electric / "report.html", "search=rshaft&expand=all"))
+    expected = leaves_matching(load_run(electric).leaves, "rshaft")
+    shown = [n for n in dom.nodes if n["kind"] == "leaf"]
+    assert shown and all("rshaft" in n["data-path"] for n in shown)
+    assert sorted(int(n["data-branch"]) for n in shown) == sorted(expected["branch_id"])
+    for cls in analysis.CLASSES:
+        assert relative_gap(dom.sums[cls], class_mass(expected, cls)) < 1e-12 or (
+            dom.sums[cls] == 0 == class_mass(expected, cls)
+        ), cls
+    assert dom.sums["catastrophic"] > 0
+
+
+@CHROMIUM
+def test_tree_detail_panel_shows_a_recorded_branch(electric):
+    run = load_run(electric)
+    bid = analysis.shown_branches(run, "catastrophic", n=1)[0]
+    row = run.branches.set_index("branch_id").loc[bid]
+    dom = TreeDom(rendered_dom(electric / "report.html", f"show={bid}"))
+    assert dom.panel.get("data-branch") == str(bid)
+    for text in (row["decided_by"], row["mitigation"], "catastrophic", "max_attitude [rad]"):
+        assert text in dom.panel_text, text
+    assert dom.panel_images == 1  # its transient, cloned from the transients section
+
+
+@CHROMIUM
+def test_tree_view_of_100k_branches_is_small_and_quick(tmp_path):
+    run = write_big_run(tmp_path / "big")
+    report = build_report(run)
+    size_mb = report.stat().st_size / 1e6
+    assert size_mb < 20, size_mb
+    start = time.perf_counter()
+    dom = TreeDom(rendered_dom(report, "search=rshaft", timeout_s=120))
+    wall = time.perf_counter() - start
+    assert dom.view.get("data-ready") == "1", dom.view
+    assert len(dom.nodes) >= 2 and dom.nodes[1]["hit"]  # "fault 1: rshaft1" has the most mass
+    expected = leaves_matching(load_run(run).leaves, "rshaft")
+    gap = relative_gap(dom.sums["catastrophic"], class_mass(expected, "catastrophic"))
+    assert gap < 1e-12
+    print(f"100k branches: {size_mb:.1f} MB, Chromium dump {wall:.1f} s")
+    assert wall < 30.0  # measured: about 3 s here (2 shared cores), browser start included

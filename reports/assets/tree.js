@@ -1,7 +1,8 @@
 /* Interactive event tree of a uam-det report (data packed by reports/tree_data.py).
  * No library, no network: the data is inline, zlib + base64, inflated by DecompressionStream.
  * URL fragment, e.g. report.html#search=rshaft&expand=all&class=catastrophic&minp=1e-9
- * &group=component,effect,window, sets the controls; the sums go in table.tv-sums. */
+ * &group=component,effect,window&show=BRANCH_ID, sets the controls (show: open the path to that
+ * leaf and its details); the sums go in table.tv-sums. */
 (function () {
   'use strict';
   var KEYS = ['component', 'effect', 'phase', 'window'];
@@ -55,6 +56,7 @@
     this.expandAll = q.expand === 'all';
     this.build(q);
     this.update();
+    if (q.show) this.reveal(parseInt(q.show, 10));
     el.dataset.renderMs = performance.now().toFixed(0);
     el.dataset.ready = '1';
   }
@@ -199,6 +201,19 @@
     return out;
   };
 
+  /* Open the nodes down to the leaf of branch ``id`` and show its details. */
+  Explorer.prototype.reveal = function (id) {
+    var r = this.idx.id.indexOf(id), node = this.root;
+    if (r < 0) return;
+    var holds = function (c) { return c.rows.indexOf(r) >= 0; };
+    while (node && node.kind !== 'leaf') {
+      this.opened[node.key] = true;
+      node = this.children(node).filter(holds)[0];
+    }
+    this.render();
+    if (node) this.show(node);
+  };
+
   Explorer.prototype.render = function () {
     var self = this, html = [], count = 0;
     this.nodes = {};
@@ -296,11 +311,12 @@
         ' per flight; held as a leaf ' + fmt(self.idx.m[r]) + ' per flight, ' +
         fmt(self.idx.m[r] / meta.hours) + ' per flight hour</p><table class="tv-metrics">' +
         '<tr><th>metric</th><th>value</th></tr>' + metrics + '</table>' + plot;
+      panel.dataset.branch = String(id);
     });
   };
 
   document.querySelectorAll('.det-tree').forEach(function (el) {
-    var meta = JSON.parse(document.getElementById(el.dataset.src).textContent);
+    var meta = JSON.parse(document.getElementById(el.dataset.payload).textContent);
     inflate(meta.index).then(function (idx) {
       new Explorer(el, meta, idx, fragment());
     }).catch(function (err) {
