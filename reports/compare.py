@@ -1,10 +1,11 @@
 """Architectures side by side: one page from several finished run folders (issue: how the
 powertrain architecture changes the safety picture). Per outcome class, each study's
 probability per flight and per flight hour against the severity-band targets, as a table and a
-log-scale bar chart. Built from summary.parquet and manifest.json alone."""
+log-scale bar chart (both exported as CSV / PNG), then the studies' interactive event trees
+side by side. Built from the run folders alone (reports.run_folder)."""
 from __future__ import annotations
 
-import json
+import html
 from pathlib import Path
 
 import numpy as np
@@ -12,26 +13,60 @@ import pandas as pd
 
 from det.results import write_text
 from reports.analysis import SEVERE
+from reports.compare_exports import table_png_uri, write_exports
 from reports.figures import OUTCOME_COLOURS, Figure, labelled, new_figure, to_data_uri
+from reports.run_folder import RunData, load_run
 from reports.tables import Cell, html_table, num
 from reports.template import figure_html, page
+from reports.tree_view import explorer_html
 
 
-def _study(run_dir: Path) -> tuple[str, float, pd.DataFrame]:
-    manifest = json.loads((run_dir / "manifest.json").read_text())
-    summary = pd.read_parquet(run_dir / "summary.parquet").set_index("outcome")
-    return f"{manifest['vehicle']} ({manifest['mission']})", float(manifest["mission_time_s"]), summary
+def _name(run: RunData) -> str:
+    return f"{run.manifest['vehicle']} ({run.manifest['mission']})"
 
 
-def _chart(names: list[str], per_fh: np.ndarray, targets: list[float]) -> Figure:
+def comparison_table(runs: list[RunData]) -> pd.DataFrame:
+    """One row per severe class and study: probabilities, target, verdict, mission hours."""
+    rows = []
+    for cls in SEVERE:
+        for run in runs:
+            s = run.summary.set_index("outcome")
+            target = float(runs[0].summary.set_index("outcome").at[cls, "target_per_fh"])
+            per_fh = float(s.at[cls, "probability_per_fh"]) if cls in s.index else 0.0
+            rows.append({
+                "outcome": cls,
+                "vehicle (mission)": _name(run),
+                "P per flight": float(s.at[cls, "probability_per_flight"]) if cls in s.index else 0.0,
+                "P per FH": per_fh,
+                "target per FH": target,
+                "meets target": "PASS" if per_fh <= target else "FAIL",
+                "mission [h]": run.mission_hours,
+            })
+    return pd.DataFrame(rows)
+
+
+def _table_html(table: pd.DataFrame) -> str:
+    rows = [
+        [Cell(r["outcome"], css=f"o-{r['outcome']}"), r["vehicle (mission)"], num(r["P per flight"]),
+         num(r["P per FH"]), num(r["target per FH"], "{:.0e}"),
+         Cell(r["meets target"], css="pass" if r["meets target"] == "PASS" else "fail"),
+         num(r["mission [h]"], "{:.2f}")]
+        for _, r in table.iterrows()
+    ]
+    return html_table(list(table.columns), rows)
+
+
+def _chart(table: pd.DataFrame) -> Figure:
+    names = list(dict.fromkeys(table["vehicle (mission)"]))
     fig, axes = new_figure(width=11.0, height=4.6)
     ax = axes[0, 0]
     width = 0.8 / len(SEVERE)
     x = np.arange(len(names))
     for k, cls in enumerate(SEVERE):
-        vals = np.where(per_fh[:, k] > 0, per_fh[:, k], np.nan)
+        mine = table[table["outcome"] == cls]
+        vals = np.where(mine["P per FH"] > 0, mine["P per FH"], np.nan)
         ax.bar(x + (k - (len(SEVERE) - 1) / 2) * width, vals, width, color=OUTCOME_COLOURS[cls], label=cls)
-        ax.axhline(targets[k], color=OUTCOME_COLOURS[cls], lw=1, ls="--")
+        ax.axhline(mine["target per FH"].iloc[0], color=OUTCOME_COLOURS[cls], lw=1, ls="--")
     ax.set_yscale("log")
     ax.set_xticks(x, names)
     ax.legend(ncol=4, fontsize=9)
@@ -42,25 +77,25 @@ def _chart(names: list[str], per_fh: np.ndarray, targets: list[float]) -> Figure
                   "severity-band targets of that class")
 
 
+def _trees(runs: list[RunData]) -> str:
+    cells = "".join(f"<div><h3>{html.escape(_name(run))}</h3>{explorer_html(run, f'tree-data-{k}')}</div>"
+                    for k, run in enumerate(runs))
+    return ("<p>Each study's whole event tree; a search or filter in the page's address "
+            "(e.g. <code>compare.html#search=rshaft</code>) applies to all of them.</p>"
+            f'<div class="det-trees">{cells}</div>')
+
+
 def build_comparison(run_dirs: list[str | Path], out: str | Path) -> Path:
-    """Write the comparison page of `run_dirs` to `out` (atomically)."""
-    studies = [_study(Path(d)) for d in run_dirs]
-    names = [s[0] for s in studies]
-    per_fh = np.array([[float(s[2].loc[c, "probability_per_fh"]) if c in s[2].index else 0.0 for c in SEVERE]
-                       for s in studies])
-    targets = [float(studies[0][2].loc[c, "target_per_fh"]) for c in SEVERE]
-    rows = []
-    for cls, target in zip(SEVERE, targets):
-        for name, (_, hours_s, summ) in zip(names, studies):
-            r = summ.loc[cls]
-            ok = bool(r["probability_per_fh"] <= target)
-            rows.append([Cell(cls, css=f"o-{cls}"), name, num(r["probability_per_flight"]),
-                         num(r["probability_per_fh"]), num(target, "{:.0e}"),
-                         Cell("PASS" if ok else "FAIL", css="pass" if ok else "fail"), num(hours_s / 3600, "{:.2f}")])
-    table = html_table(["outcome", "vehicle (mission)", "P per flight", "P per FH", "target per FH", "meets target",
-                        "mission [h]"], rows)
-    html = page("uam-det: architectures compared", f"{len(studies)} studies: " + ", ".join(names),
-                [("table", "Per outcome class", table), ("chart", "Chart", figure_html(_chart(names, per_fh, targets)))])
+    """Write the comparison page of `run_dirs` to `out` (atomically), with its exports beside."""
+    runs = [load_run(d) for d in run_dirs]
     out = Path(out)
-    write_text(out, html)
+    table = comparison_table(runs)
+    chart = _chart(table)
+    exports = write_exports(out, table, chart.uri, table_png_uri(table))
+    names = [_name(run) for run in runs]
+    text = page("uam-det: architectures compared", f"{len(runs)} studies: " + ", ".join(names),
+                [("table", "Per outcome class", _table_html(table) + exports),
+                 ("chart", "Chart", figure_html(chart)),
+                 ("trees", "Event trees side by side", _trees(runs))])
+    write_text(out, text)
     return out

@@ -17,7 +17,10 @@ from det.engine import run_study
 from det.progress import NoProgress
 from det.study import load_study, select_modes
 from fault_catalog.catalog import load_default_catalog
+from reports.run_folder import load_run
+from reports.screenshot import find_browser, rendered_dom
 from tests.fake_sim import FakeSim
+from tests.tree_dom import TreeDom, class_mass, leaves_matching, relative_gap
 from vehicles import describe, registry
 
 STUDY = Path(__file__).resolve().parent / "data" / "tiny_real_study.toml"
@@ -119,6 +122,22 @@ def test_report_rebuilds_byte_identically_and_without_warnings(run_dir):
     assert b'class="warn"' not in html  # mass accounting and summary agree with the leaves
     assert main(["report", str(run_dir)]) == 0
     assert (run_dir / "report.html").read_bytes() == html
+
+
+@pytest.mark.skipif(
+    find_browser() is None, reason="chromium not installed (apt-get install -y chromium)"
+)
+def test_tree_view_of_the_real_run_in_chromium(run_dir):
+    leaves = load_run(run_dir).leaves
+    folded = TreeDom(rendered_dom(run_dir / "report.html"))
+    first = {p[0].split(".")[0] for p in leaves["fault_path"] if len(p)}
+    assert len(folded.nodes) == 1 + len(first) + 1 == int(folded.tree["data-visible"])
+    dom = TreeDom(rendered_dom(run_dir / "report.html", "search=rshaft&expand=all"))
+    shown = [n for n in dom.nodes if n["kind"] == "leaf"]
+    expected = leaves_matching(leaves, "rshaft")
+    assert len(shown) == len(expected) == 2 and all("rshaft" in n["data-path"] for n in shown)
+    parquet = class_mass(expected, "catastrophic")
+    assert parquet > 0 and relative_gap(dom.sums["catastrophic"], parquet) < 1e-12
 
 
 def test_engine_merges_the_simulators_description(tmp_path):
