@@ -14,11 +14,10 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from det.outcomes import TARGET_PER_FH, Outcome
 from det.results import BRANCHES
 from det.schema import EVENTS, METRICS, SUMMARY
+from tests.report_fixture import MISSION_S, summary_of
 
-MISSION_S = 3000.0
 EFFECTS = {"no_torque": "minor", "low_torque": "minor", "shaft_break": "catastrophic",
            "short_circuit_1": "major", "cell_failure": "critical"}
 COMPONENTS = ("motor1", "motor2", "motor3", "motor4", "rshaft1")
@@ -69,22 +68,6 @@ def _branches(n_windows: int, n_children: int, rng: np.random.Generator) -> pd.D
     return frame  # branch id 1 is unused: ids need not be contiguous
 
 
-def _summary(branches: pd.DataFrame) -> pd.DataFrame:
-    hours = MISSION_S / 3600
-    rows = []
-    for o in Outcome:
-        name = o.name.lower()
-        mine = branches[branches["outcome"] == name]
-        p = float(mine["leaf_probability"].sum())
-        target = TARGET_PER_FH.get(o)
-        rows.append({"outcome": name, "probability_per_flight": p,
-                     "probability_per_fh": p / hours, "target_per_fh": target,
-                     "meets_target": None if target is None else bool(p / hours <= target),
-                     "n_leaves": int((mine["leaf_probability"] > 0).sum()),
-                     "top_contributors": []})
-    return pd.DataFrame(rows)
-
-
 def _events(branches: pd.DataFrame) -> pd.DataFrame:
     faulted = branches[branches["depth"] > 0]
     last = faulted["fault_path"].map(lambda p: p[-1])
@@ -105,8 +88,10 @@ def write_big_run(run_dir: str | Path, n_windows: int = 40, n_children: int = 99
                    run_dir / "branches.parquet")
     pq.write_table(pa.Table.from_pandas(_events(branches), schema=EVENTS, preserve_index=False),
                    run_dir / "events.parquet")
-    pq.write_table(pa.Table.from_pandas(_summary(branches), schema=SUMMARY,
-                                        preserve_index=False), run_dir / "summary.parquet")
+    held = branches[branches["leaf_probability"] > 0]
+    summary = summary_of(held.assign(abs_probability=held["leaf_probability"], is_leaf=True))
+    pq.write_table(pa.Table.from_pandas(summary, schema=SUMMARY, preserve_index=False),
+                   run_dir / "summary.parquet")
     manifest = {"study": "synthetic_100k", "vehicle": "quad_electric", "mission": "synthetic",
                 "mission_time_s": MISSION_S, "pruned_probability": 0.0,
                 "errored_probability": 0.0, "n_branches": len(branches), "seed": seed,
