@@ -288,7 +288,8 @@
           : '';
       }).join('') + '</table>';
     var head = '<h4>' + esc(node.label) + '</h4><p class="tv-trail">' +
-      node.trail.map(esc).join(' → ') + '</p><p>' + node.rows.length + ' leaves; ' +
+      node.trail.map(esc).join(' → ') + '</p><p>' + node.rows.length +
+      (node.rows.length === 1 ? ' leaf; ' : ' leaves; ') +
       fmt(node.mass) + ' per flight, ' + fmt(node.mass / meta.hours) + ' per flight hour</p>';
     panel.innerHTML = head + probs;
     if (node.kind !== 'leaf') return;
@@ -309,8 +310,8 @@
         meta.classes[self.idx.cls[r]] + '</b>, decided by ' + esc(d.decided_by || 'n/a') +
         '; mitigation ' + esc(d.mitigation || 'n/a') + '<br>Path probability ' + fmt(d.abs) +
         ' per flight; held as a leaf ' + fmt(self.idx.m[r]) + ' per flight, ' +
-        fmt(self.idx.m[r] / meta.hours) + ' per flight hour</p><table class="tv-metrics">' +
-        '<tr><th>metric</th><th>value</th></tr>' + metrics + '</table>' + plot;
+        fmt(self.idx.m[r] / meta.hours) + ' per flight hour</p>' + plot +
+        '<table class="tv-metrics"><tr><th>metric</th><th>value</th></tr>' + metrics + '</table>';
       panel.dataset.branch = String(id);
     });
   };
