@@ -369,6 +369,23 @@ def test_tree_view_draws_one_element_per_visible_node(electric):
 
 
 @CHROMIUM
+def test_tree_groups_by_phase_first_and_filters_by_class_and_probability(electric):
+    leaves = load_run(electric).leaves
+    fragment = "group=phase,component&class=catastrophic,critical&minp=1e-8"
+    dom = TreeDom(rendered_dom(electric / "report.html", fragment))
+    kept = leaves[leaves["outcome"].isin(["catastrophic", "critical"])]
+    kept = kept[kept["abs_probability"] >= 1e-8]
+    assert (kept["depth"] == 1).all()  # so a leaf's phase is the phase of its one fault
+    per_phase = kept.groupby("phase")["abs_probability"].sum().sort_values(ascending=False)
+    shown = dom.nodes[1:]  # the root's children: one per phase, most probable first
+    assert [n["data-key"].split("/")[1].startswith("phase") for n in shown] == [True] * len(shown)
+    assert [float(n["data-mass"]) for n in shown] == pytest.approx(list(per_phase), rel=1e-12)
+    for cls in ("catastrophic", "critical"):
+        assert relative_gap(dom.sums[cls], class_mass(kept, cls)) < 1e-12
+    assert dom.sums["minor"] == dom.sums["major"] == 0
+
+
+@CHROMIUM
 def test_tree_search_rshaft_shows_rotor_shaft_paths_and_their_mass(electric):
     dom = TreeDom(rendered_dom(electric / "report.html", "search=rshaft&expand=all"))
     expected = leaves_matching(load_run(electric).leaves, "rshaft")

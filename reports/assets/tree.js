@@ -1,8 +1,9 @@
 /* Interactive event tree of a uam-det report (data packed by reports/tree_data.py).
  * No library, no network: the data is inline, zlib + base64, inflated by DecompressionStream.
  * URL fragment, e.g. report.html#search=rshaft&expand=all&class=catastrophic&minp=1e-9
- * &group=component,effect,window&show=BRANCH_ID, sets the controls (show: open the path to that
- * leaf and its details); the sums go in table.tv-sums. */
+ * &group=component,effect,window&show=BRANCH_ID, sets the controls (group: the levels of each
+ * fault, in that order; show: open the path to that leaf and its details); the sums go in
+ * table.tv-sums. */
 (function () {
   'use strict';
   var KEYS = ['component', 'effect', 'phase', 'window'];
@@ -57,6 +58,7 @@
     this.build(q);
     this.update();
     if (q.show) this.reveal(parseInt(q.show, 10));
+    // since navigation start; virtual time (not wall time) under --virtual-time-budget
     el.dataset.renderMs = performance.now().toFixed(0);
     el.dataset.ready = '1';
   }
@@ -64,7 +66,10 @@
   Explorer.prototype.build = function (q) {
     var meta = this.meta, self = this;
     var classes = q['class'] ? q['class'].split(',') : meta.classes;
-    var keys = q.group ? q.group.split(',') : DEFAULT_KEYS;
+    var keys = (q.group ? q.group.split(',') : DEFAULT_KEYS).filter(function (k) {
+      return KEYS.indexOf(k) >= 0;
+    });
+    var order = keys.concat(KEYS.filter(function (k) { return keys.indexOf(k) < 0; }));
     var checks = function (name, list, on, text) {
       return list.map(function (v) {
         return '<label' + text(v) + '><input type="checkbox" name="' + name + '" value="' + v +
@@ -78,7 +83,7 @@
         return ' class="tv-c" style="border-color:' + meta.colours[meta.classes.indexOf(c)] + '"';
       }) + '</span> <label>min P per flight <input class="tv-minp" size="7" value="' +
       esc(q.minp || '0') + '"></label> <span>group each fault by: ' +
-      checks('grp', KEYS, keys, function () { return ''; }) +
+      checks('grp', order, keys, function () { return ''; }) +
       '</span> <button class="tv-expand">expand all</button> ' +
       '<button class="tv-fold">fold all</button></div>' +
       '<table class="tv-sums"></table><div class="tv-body"><div class="tv-tree"></div>' +
