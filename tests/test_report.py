@@ -426,4 +426,4 @@ def test_tree_view_of_100k_branches_is_small_and_quick(tmp_path):
     gap = relative_gap(dom.sums["catastrophic"], class_mass(expected, "catastrophic"))
     assert gap < 1e-12
     print(f"100k branches: {size_mb:.1f} MB, Chromium dump {wall:.1f} s")
-    assert wall < 30.0  # measured: about 3 s here (2 shared cores), browser start included
+    assert wall < 30.0  # measured: 2.9 to 4.8 s on 2 shared cores, browser start included
