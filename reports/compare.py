@@ -28,15 +28,15 @@ def _name(run: RunData) -> str:
 def comparison_table(runs: list[RunData]) -> pd.DataFrame:
     """One row per severe class and study: probabilities, target, verdict, mission hours."""
     rows = []
+    targets = runs[0].summary.set_index("outcome")["target_per_fh"]
     for cls in SEVERE:
         for run in runs:
-            s = run.summary.set_index("outcome")
-            target = float(runs[0].summary.set_index("outcome").at[cls, "target_per_fh"])
-            per_fh = float(s.at[cls, "probability_per_fh"]) if cls in s.index else 0.0
+            s = run.summary.set_index("outcome").reindex([cls]).fillna(0.0)
+            target, per_fh = float(targets[cls]), float(s.at[cls, "probability_per_fh"])
             rows.append({
                 "outcome": cls,
                 "vehicle (mission)": _name(run),
-                "P per flight": float(s.at[cls, "probability_per_flight"]) if cls in s.index else 0.0,
+                "P per flight": float(s.at[cls, "probability_per_flight"]),
                 "P per FH": per_fh,
                 "target per FH": target,
                 "meets target": "PASS" if per_fh <= target else "FAIL",
@@ -47,8 +47,8 @@ def comparison_table(runs: list[RunData]) -> pd.DataFrame:
 
 def _table_html(table: pd.DataFrame) -> str:
     rows = [
-        [Cell(r["outcome"], css=f"o-{r['outcome']}"), r["vehicle (mission)"], num(r["P per flight"]),
-         num(r["P per FH"]), num(r["target per FH"], "{:.0e}"),
+        [Cell(r["outcome"], css=f"o-{r['outcome']}"), r["vehicle (mission)"],
+         num(r["P per flight"]), num(r["P per FH"]), num(r["target per FH"], "{:.0e}"),
          Cell(r["meets target"], css="pass" if r["meets target"] == "PASS" else "fail"),
          num(r["mission [h]"], "{:.2f}")]
         for _, r in table.iterrows()
@@ -65,21 +65,24 @@ def _chart(table: pd.DataFrame) -> Figure:
     for k, cls in enumerate(SEVERE):
         mine = table[table["outcome"] == cls]
         vals = np.where(mine["P per FH"] > 0, mine["P per FH"], np.nan)
-        ax.bar(x + (k - (len(SEVERE) - 1) / 2) * width, vals, width, color=OUTCOME_COLOURS[cls], label=cls)
+        ax.bar(x + (k - (len(SEVERE) - 1) / 2) * width, vals, width, color=OUTCOME_COLOURS[cls],
+               label=cls)
         ax.axhline(mine["target per FH"].iloc[0], color=OUTCOME_COLOURS[cls], lw=1, ls="--")
     ax.set_yscale("log")
     ax.set_xticks(x, names)
     ax.legend(ncol=4, fontsize=9)
-    labelled(ax, "Probability per flight hour by outcome class (dashed: targets)", "vehicle (mission)",
-             "probability per flight hour [1/FH]")
+    labelled(ax, "Probability per flight hour by outcome class (dashed: targets)",
+             "vehicle (mission)", "probability per flight hour [1/FH]")
     return Figure("Architectures side by side", to_data_uri(fig),
                   "bars: each study's probability per flight hour per class; dashed lines: the "
                   "severity-band targets of that class")
 
 
 def _trees(runs: list[RunData]) -> str:
-    cells = "".join(f"<div><h3>{html.escape(_name(run))}</h3>{explorer_html(run, f'tree-data-{k}')}</div>"
-                    for k, run in enumerate(runs))
+    cells = "".join(
+        f"<div><h3>{html.escape(_name(run))}</h3>{explorer_html(run, f'tree-data-{k}')}</div>"
+        for k, run in enumerate(runs)
+    )
     return ("<p>Each study's whole event tree; a search or filter in the page's address "
             "(e.g. <code>compare.html#search=rshaft</code>) applies to all of them.</p>"
             f'<div class="det-trees">{cells}</div>')

@@ -39,7 +39,8 @@ def test_comparison_exports_its_table_and_chart(compared):
     csv = pd.read_csv(out.with_suffix(".csv"))
     assert len(csv) == 8 and list(csv["outcome"][:2]) == ["minor", "minor"]
     s = pd.read_parquet(a / "summary.parquet").set_index("outcome")
-    row = csv[(csv["outcome"] == "catastrophic") & csv["vehicle (mission)"].str.startswith("quad_e")]
+    electric = csv["vehicle (mission)"].str.startswith("quad_electric")
+    row = csv[(csv["outcome"] == "catastrophic") & electric]
     assert row["P per FH"].iloc[0] == s.loc["catastrophic", "probability_per_fh"]  # exact
     html = out.read_text()
     for name in ("compare_table.png", "compare_chart.png"):

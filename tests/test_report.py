@@ -349,7 +349,8 @@ def test_tree_data_holds_every_leaf_with_its_mass(electric):
     assert relative_gap(mass, class_mass(leaves, "catastrophic")) < 1e-12
     first = json.loads(zlib.decompress(base64.b64decode(payload["details"][0])))
     top = by_id.loc[idx["id"][0]]
-    assert first["decided_by"][0] == top["decided_by"] and first["mitigation"][0] == top["mitigation"]
+    assert first["decided_by"][0] == top["decided_by"]
+    assert first["mitigation"][0] == top["mitigation"]
     assert first["metrics"]["max_attitude"][0] == pytest.approx(top["max_attitude"], rel=1e-5)
 
 

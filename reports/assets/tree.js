@@ -141,6 +141,7 @@
       for (var w = 0; w < words.length && ok; w++) ok = t.indexOf(words[w]) >= 0;
       if (ok) rows.push(i);
     }
+    if (words.length && rows.length <= MAX_CHILDREN) this.expandAll = true;  // few matches: open
     this.root = this.node('group', '', 'nominal flight', rows, 0, 0, []);
     this.sums(rows);
     this.render();
@@ -307,8 +308,10 @@
       }).join('');
       var fig = document.getElementById('transient-' + id), plot;
       if (fig) plot = fig.outerHTML.replace(/ id="[^"]*"/, '');
-      else if (meta.recorded.indexOf(id) >= 0) plot = '<p>Time series recorded (timeseries/branch_' +
-        String(id).padStart(6, '0') + '.parquet), not drawn in this page.</p>';
+      else if (meta.recorded.indexOf(id) >= 0) {
+        plot = '<p>Time series recorded (timeseries/branch_' + String(id).padStart(6, '0') +
+          '.parquet), not drawn in this page.</p>';
+      }
       else plot = '<p>No time series recorded for this branch.</p>';
       panel.innerHTML = head + '<p>Path: <b>' + esc(self.path[r] || '(no fault)') + '</b><br>' +
         'Outcome: <b class="o-' + meta.classes[self.idx.cls[r]] + '">' +
