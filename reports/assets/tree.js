@@ -252,8 +252,8 @@
       '" data-path="' + esc(this.path[node.row]) + '"' : '';
     return '<div class="tn k-' + node.kind + (node.hit ? ' hit' : '') + '" data-key="' +
       esc(node.key) + '" data-mass="' + node.mass + '"' + extra + ' style="padding-left:' +
-      (depth * 16) + 'px"><span class="tg">' + icon + '</span><span class="lb">' +
-      esc(node.label) + '</span><span class="bar"><span style="width:' + width.toFixed(1) +
+      (depth * 16) + 'px"><span class="tg">' + icon + '</span><span class="lb" title="' +
+      esc(node.label) + '">' + esc(node.label) + '</span><span class="bar"><span style="width:' + width.toFixed(1) +
       '%">' + segs + '</span></span><span class="pm">' + fmt(node.mass) + '</span></div>';
   };
 
