@@ -17,6 +17,13 @@ _ELECTRIC_DRIVETRAIN = {
     Component.CLUTCH: 4,
 }
 
+def _per_rotor(n: int, gearbox: bool) -> dict[Component, int]:
+    """A motor per rotor, no cross-shafting (hexa- and octocopters): motor, rotor shaft and
+    bearing i of rotor i, its reduction gearbox where the motor is geared, and the battery."""
+    inv = {Component.MOTOR: n, Component.RSHAFT: n, Component.BEARING: n, Component.BATTERY: 1}
+    return {**inv, Component.GEARBOX: n} if gearbox else inv
+
+
 INVENTORIES: dict[str, dict[Component, int]] = {
     "quad_electric": {**_ELECTRIC_DRIVETRAIN, Component.BATTERY: 1},
     "quad_hybrid": {
@@ -35,6 +42,10 @@ INVENTORIES: dict[str, dict[Component, int]] = {
         Component.BEARING: 4,
         Component.CLUTCH: 2,
     },
+    "hexa_vp": _per_rotor(6, gearbox=True),
+    "hexa_vrpm": _per_rotor(6, gearbox=False),  # direct-drive motors
+    "hexa_vrpm_ppnnpn": _per_rotor(6, gearbox=False),
+    "octo_vrpm": _per_rotor(8, gearbox=False),
 }
 
 

@@ -262,16 +262,18 @@ KW = 1000.0  # [W per kW]
 CELSIUS = 273.15  # [K at 0 degC]
 
 
-def drive_params(p_mcp: float, p_irp: float, size_ratio: float = 1.0) -> DriveParams:
-    """Drive of MCP p_mcp / IRP p_irp [W] at 8,000 rpm; electrical and thermal constants scaled
-    from the electric quad's 83 kW drive by size_ratio = p_mcp / 83 kW (same voltage constant,
-    same copper-loss fraction: Rs, Lq ~ 1/size; heat capacities ~ size). EM and ESC thermal
+def drive_params(p_mcp: float, p_irp: float, size_ratio: float = 1.0, rated_speed: float = 8000.0 * RPM) -> DriveParams:
+    """Drive of MCP p_mcp / IRP p_irp [W] at its rated (base) speed [rad/s], 8,000 rpm for the
+    geared NDARC motors; electrical and thermal constants scaled from the electric quad's 83 kW
+    drive by size_ratio = p_mcp / 83 kW (same voltage constant, same copper-loss fraction: Rs,
+    Lq ~ 1/size; heat capacities ~ size). A slower motor (direct drive) keeps the back-EMF at its
+    rated speed: flux linkage ~ 1 / rated speed, so the same power needs the same current. EM and ESC thermal
     resistances are calibrated so that continuous IRP at base speed settles exactly at the
     warning temperature (the one-motor-inoperative case, 4/3 of hover power, lies between MCP and
     IRP and so runs without derating; the paper calibrates on that case, III.E)."""
     k = 1.0 / size_ratio
-    omega_base = 8000.0 * RPM  # paper Figure 11: MCP and IRP quoted at 8 krpm
-    pole_pairs, flux = 5.0, 0.09  # DESIGN.md 8 estimates (back-EMF 377 V peak at 8 krpm)
+    omega_base = rated_speed  # paper Figure 11: MCP and IRP quoted at 8 krpm (NDARC motors)
+    pole_pairs, flux = 5.0, 0.09 * (8000.0 * RPM) / rated_speed  # DESIGN.md 8 estimates (back-EMF 377 V peak at rated speed)
     rs, lq = 0.05 * k, 0.2e-3 * k  # DESIGN.md 8 estimates for the 83 kW drive; L/R = 4 ms
     kt = 1.5 * pole_pairs * flux
     eff = em.scaled_map(p_mcp, omega_base, rs, kt)

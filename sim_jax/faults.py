@@ -182,6 +182,13 @@ def detected(f: FaultSet, component: Component, n_slots: int, t) -> jnp.ndarray:
     return jnp.any(on[:, None] & (f.slot[:, None] == jnp.arange(n_slots)[None, :]), axis=0)
 
 
+def detected_effect(f: FaultSet, component: Component, effect: Effect, n_slots: int, t) -> jnp.ndarray:
+    """(n_slots,) bool: has `effect` on each slot of `component` been detected by time t (and
+    not yet ended)? Same signature as :func:`active`, seen through the monitor's latency."""
+    on = (f.component == component) & (f.effect == effect) & (t >= f.onset + f.latency) & (t < f.onset + f.duration)
+    return jnp.any(on[:, None] & (f.slot[:, None] == jnp.arange(n_slots)[None, :]), axis=0)
+
+
 def since_onset(f: FaultSet, component: Component, effect: Effect, n_slots: int, t) -> jnp.ndarray:
     """(n_slots,) time since the earliest onset of `effect` on each slot [s]; -1 where none."""
     match = (f.component == component) & (f.effect == effect) & (t >= f.onset)

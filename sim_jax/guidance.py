@@ -26,6 +26,7 @@ class GuidanceParams(NamedTuple):
     emergency_rate: jnp.ndarray  # () descent rate of a land-now [m/s]
     touchdown_rate: jnp.ndarray  # () final descent rate to the ground off the nominal plan [m/s]
     mitigation_of_effect: jnp.ndarray  # (n_effects,) int32 mitigation per sim_jax.faults.Effect
+    mitigation_of_config: jnp.ndarray  # (n_cfg,) int32 mitigation while flying each rotor-out gain set
 
 
 class GuidanceState(NamedTuple):

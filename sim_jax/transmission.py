@@ -46,6 +46,13 @@ class DrivetrainConfig:
     hub_gearbox_slot: int = -1  # gearbox slot every drive path crosses (central gearbox; -1: none)
 
     @property
+    def per_rotor(self) -> bool:
+        """One power unit per rotor on its own shaft, no shafting between rotors (node n + i
+        drives rotor i): each rotor and its motor turn as a pair."""
+        n = len(self.rotor_nodes)
+        return self.drive_nodes == tuple(range(n, 2 * n)) and all(ln.component == Component.RSHAFT for ln in self.links)
+
+    @property
     def clutch_links(self) -> bool:
         """The power units' clutches are links of the graph (they break it) rather than
         efficiencies of the drive paths."""
@@ -80,15 +87,24 @@ def quad_central_gearbox() -> DrivetrainConfig:
                             hub_gearbox_slot=4)
 
 
-def link_intact(cfg: DrivetrainConfig, faults: FaultSet, t) -> jnp.ndarray:
-    """(n_links,) bool: the link transmits torque at time t."""
+def independent(n: int) -> DrivetrainConfig:
+    """One motor per rotor, no cross-shafting (hexa- and octocopters): rotor i -- rotor shaft i
+    (carried by bearing i) -- motor (and gearbox) node n + i."""
+    links = tuple(Link(i, n + i, Component.RSHAFT, i, bearing_slot=i) for i in range(n))
+    return DrivetrainConfig(n_nodes=2 * n, rotor_nodes=tuple(range(n)), drive_nodes=tuple(range(n, 2 * n)),
+                            links=links)
+
+
+def link_intact(cfg: DrivetrainConfig, faults: FaultSet, t, acting=active) -> jnp.ndarray:
+    """(n_links,) bool: the link transmits torque at time t; with ``acting`` =
+    faults.detected_effect, as far as the vehicle's monitor knows."""
     out = []
     for ln in cfg.links:
         n = ln.slot + 1
-        broken = active(faults, ln.component, ln.effect, n, t)[ln.slot]
+        broken = acting(faults, ln.component, ln.effect, n, t)[ln.slot]
         if ln.bearing_slot >= 0:
             nb = ln.bearing_slot + 1
-            broken = broken | active(faults, Component.BEARING, Effect.BEARING_FRACTURE, nb, t)[ln.bearing_slot]
+            broken = broken | acting(faults, Component.BEARING, Effect.BEARING_FRACTURE, nb, t)[ln.bearing_slot]
         out.append(~broken)
     return jnp.stack(out)
 
@@ -96,13 +112,14 @@ def link_intact(cfg: DrivetrainConfig, faults: FaultSet, t) -> jnp.ndarray:
 @lru_cache(maxsize=16)
 def path_links(cfg: DrivetrainConfig) -> np.ndarray:
     """(n_nodes, n_nodes, n_links) 0/1: the links on the path between two nodes. Drivetrains are
-    trees (every power path is unique), so two nodes turn together iff all of them hold."""
+    forests (every power path is unique), so two nodes turn together iff all of them hold; nodes
+    with no path between them (separate trees) never do."""
     g = nx.Graph()
     g.add_nodes_from(range(cfg.n_nodes))
     for k, ln in enumerate(cfg.links):
         g.add_edge(ln.a, ln.b, k=k)
-    if not nx.is_tree(g):
-        raise ValueError(f"drivetrain {cfg} is not a tree")
+    if not nx.is_forest(g):
+        raise ValueError(f"drivetrain {cfg} has a loop: power paths must be unique")
     out = np.zeros((cfg.n_nodes, cfg.n_nodes, len(cfg.links)))
     for i, paths in nx.all_pairs_shortest_path(g):
         for j, nodes in paths.items():
@@ -111,11 +128,24 @@ def path_links(cfg: DrivetrainConfig) -> np.ndarray:
     return out
 
 
+@lru_cache(maxsize=16)
+def connected(cfg: DrivetrainConfig) -> np.ndarray:
+    """(n_nodes, n_nodes) 0/1: a path of links joins the two nodes (intact or not)."""
+    g = nx.Graph()
+    g.add_nodes_from(range(cfg.n_nodes))
+    g.add_edges_from((ln.a, ln.b) for ln in cfg.links)
+    out = np.zeros((cfg.n_nodes, cfg.n_nodes))
+    for comp in nx.connected_components(g):
+        idx = np.array(sorted(comp))
+        out[np.ix_(idx, idx)] = 1.0
+    return out
+
+
 def groups(cfg: DrivetrainConfig, intact) -> jnp.ndarray:
     """(n_nodes, n_nodes) 0/1 matrix: R[i, j] = 1 if nodes i and j turn together."""
     dtype = jnp.result_type(float)  # the default float: float32, or float64 under enable_x64
     broken = 1.0 - intact.astype(dtype)
-    return jnp.prod(1.0 - jnp.asarray(path_links(cfg), dtype) * broken, axis=-1)
+    return jnp.asarray(connected(cfg), dtype) * jnp.prod(1.0 - jnp.asarray(path_links(cfg), dtype) * broken, axis=-1)
 
 
 def node_acceleration(reach, inertia, torque):

@@ -1,10 +1,25 @@
 """Trim and linearisation of the plant with JAX itself, in float64.
 
 Trim: Newton's method on the continuous dynamics (jax.jacfwd of the residual) for steady level
-flight at a forward speed: unknowns are the four controls, roll, pitch and the rotor flapping;
-residuals are the body accelerations, angular accelerations and flapping rates. Rotor speed is
-held at nominal (the governor's job). Linearisation: jax.jacfwd of the same dynamics about the
-trim point gives A and B of the regulated state (sim_jax.controller.regulated_state).
+flight at a forward speed. Unknowns z = [controls (n_u), roll, pitch, rotor flapping (n_r x 2)];
+residuals: body accelerations, angular accelerations and flapping rates. Each Newton step is the
+minimum-norm least-squares step (SVD, damped to MAX_STEP), so the same solver trims a quadrotor
+(square system) and a hexa- or octocopter with per-rotor controls (more controls than
+equations). With redundant per-rotor controls the trim is then re-solved by bounded least
+squares (_bounded_trim) with every running rotor's command kept inside its range and pulled
+weakly to mid-range: the load is allocated for margin, as a control allocator would, not just
+near the starting guess; a configuration that only trims with a command out of range is
+found out by its residual. A
+:class:`TrimSetup` fixes some controls (a failed or switched-off rotor) and may drop the yaw
+equation (a vehicle that has given up yaw control).
+
+Thrust control, as the vehicle flies it (sim_jax.vehicle.THRUST_CONTROLS):
+- collective pitch: the controls are rotor collectives (through the mixer), rotor speed is held
+  at nominal by the drives' speed loop (the governor's job);
+- variable RPM (``setup.rpm`` given): blades at a fixed pitch, the controls are the rotor speed
+  references over nominal; in trim each rotor turns at its reference, and the linear model keeps
+  the rotor speeds and the motors' speed-loop integrators as states, so the LQI is designed with
+  the rotor-speed dynamics (rotor inertia, speed PI) inside the loop.
 """
 from __future__ import annotations
 
@@ -14,104 +29,246 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from scipy.optimize import least_squares
 
 from sim_jax.airframe import RigidBody, body_to_ned
 from sim_jax.controller import regulated_state, tracked_outputs
 from sim_jax.plant import Mech, PlantInputs, PlantParams, loads, plant_derivative
-from sim_jax.transmission import DrivetrainConfig
+from sim_jax.transmission import DrivetrainConfig, groups
+
+YAW_RESIDUAL = 5  # index of the yaw acceleration in the residual vector
+MAX_STEP = 1.0  # largest change of any unknown in one Newton step [rad or -]
+ALLOCATION_MARGIN = 0.03  # rotor command kept this far inside its range by the trim [rad or -]
+ALLOCATION_PULL = 1e-3  # weight of the commands' pull to mid-range against the residual [1/s^2]
+POLISH_ITERATIONS = 3  # plain Newton steps after the bounded allocation
+
+
+class RpmLoop(NamedTuple):
+    """Variable-RPM thrust control: the fixed blade pitch and each motor's speed PI, as the
+    vehicle's electric drives run it (sim_jax.speed_control). Scalars unless noted."""
+
+    fixed_pitch: jnp.ndarray  # (n_r,) blade root pitch [rad]
+    kp: jnp.ndarray  # speed-loop proportional gain [A s/rad] (motor-shaft speed)
+    ki: jnp.ndarray  # speed-loop integral gain [A/rad]
+    kt: jnp.ndarray  # motor torque constant [N m/A]
+
+
+class TrimSetup(NamedTuple):
+    """How the controls act and which of them, and which equations, the trim may use."""
+
+    mixer: jnp.ndarray  # (n_r, n_u) rotor command per control
+    free: jnp.ndarray  # (n_u,) 1: the trim moves this control; 0: held at u_fixed
+    u_fixed: jnp.ndarray  # (n_u,) value of the held controls
+    on: jnp.ndarray  # (n_r,) 1: rotor turning; 0: failed or switched off (speed 0, no loads)
+    weight: jnp.ndarray  # (6 + 2 n_r,) 1: equation kept; 0: dropped (yaw given up)
+    rpm: RpmLoop | None = None  # variable-RPM thrust control, None: collective pitch
+    cmd_range: tuple | None = None  # (lo, hi) rotor command range the redundant controls are centred in
 
 
 class TrimPoint(NamedTuple):
     speed: float  # forward speed [m/s]
-    controls: np.ndarray  # (4,) [rad]
+    controls: np.ndarray  # (n_u,) collective [rad] or rotor speed over nominal [-]
     mech: Mech  # trimmed state (float64)
     force_residual: float  # |m dv/dt| / weight [-]
-    moment_residual: float  # |J dw/dt| / (weight x rotor radius) [-]
+    moment_residual: float  # |J dw/dt| / (weight x rotor radius) [-] (kept equations)
     a: np.ndarray  # (n_x, n_x)
-    b: np.ndarray  # (n_x, 4)
+    b: np.ndarray  # (n_x, n_u)
     c: np.ndarray  # (4, n_x) tracked outputs
     power: float  # total rotor shaft power [W]
+    rotor_torque: np.ndarray  # (n_r,) aerodynamic shaft torque of each rotor [N m]
+    x_trim: np.ndarray  # (n_x,) the regulated state (controller.regulated_state, + rpm states)
+
+
+def nominal_setup(mixer, n_r: int, rpm: RpmLoop | None = None, cmd_range: tuple | None = None) -> TrimSetup:
+    """Every control free, every rotor on, every equation kept."""
+    n_u = np.shape(mixer)[1]
+    return TrimSetup(np.asarray(mixer, float), np.ones(n_u), np.zeros(n_u), np.ones(n_r),
+                     np.ones(6 + 2 * n_r), rpm, cmd_range)
 
 
 def _f64(tree):
     return jax.tree.map(lambda a: jnp.asarray(a, jnp.float64), tree)
 
 
-def _inputs(cfg: DrivetrainConfig, p: PlantParams, mixer, u, rho):
-    n_r = len(cfg.rotor_nodes)
+def _rotor_speeds(p: PlantParams, st: TrimSetup, u):
+    """(n_r,) rotor speeds [rad/s]: nominal (collective) or the speed references (rpm); 0 off."""
+    om = p.drivetrain.omega_nominal
+    speed = om * jnp.ones_like(st.on) if st.rpm is None else om * (st.mixer @ u)
+    return speed * st.on
+
+
+def _node_speeds(cfg: DrivetrainConfig, rotor_speed, omega_nominal):
+    """(n_nodes,) rotor-equivalent node speeds: each drive node turns with its rotor on an
+    independent drivetrain, every node at nominal on a shafted one (one rigid group)."""
+    if cfg.per_rotor:
+        return jnp.concatenate([rotor_speed, rotor_speed])
+    return jnp.full(cfg.n_nodes, 1.0) * omega_nominal
+
+
+def _inputs(cfg: DrivetrainConfig, p: PlantParams, st: TrimSetup, u, rho, drive_torque=None):
+    collective = st.mixer @ u if st.rpm is None else st.rpm.fixed_pitch
     return PlantInputs(
-        collective=mixer @ u,
-        drive_torque=jnp.zeros(len(cfg.drive_nodes)),
+        collective=collective,
+        drive_torque=jnp.zeros(len(cfg.drive_nodes)) if drive_torque is None else drive_torque,
         wind=jnp.zeros(3),
         rho=rho,
-        reach=jnp.ones((cfg.n_nodes, cfg.n_nodes)),
-        rotor_eta=jnp.ones(n_r),
-        drive_eta=jnp.ones(len(cfg.drive_nodes)),
+        reach=groups(cfg, jnp.ones(len(cfg.links), bool)),
+        rotor_eta=p.drivetrain.eta_rotor,
+        drive_eta=p.drivetrain.eta_drive,
     )
 
 
-def _mech_from_regulated(x, n_nodes, omega):
-    body = RigidBody(jnp.stack([jnp.zeros_like(x[9]), x[9], jnp.zeros_like(x[9])]), x[0:3], x[6:9], x[3:6])
-    return Mech(body, x[10:].reshape(-1, 2), jnp.full(n_nodes, omega))
-
-
-def trim_level(cfg: DrivetrainConfig, p: PlantParams, mixer, rho: float, speed: float,
+def trim_level(cfg: DrivetrainConfig, p: PlantParams, setup: TrimSetup, rho: float, speed: float,
                guess: np.ndarray | None = None, iterations: int = 25) -> TrimPoint:
     """Trim for level flight at `speed` [m/s] north, heading north, no wind."""
     with jax.enable_x64(True):
-        p64, mixer64 = _f64(p), jnp.asarray(mixer, jnp.float64)
-        n_r = len(cfg.rotor_nodes)
-        z = jnp.zeros(6 + 2 * n_r).at[0].set(0.3) if guess is None else jnp.asarray(guess, jnp.float64)
-        args = (p64, mixer64, jnp.float64(rho), jnp.float64(speed))
+        p64, st = _f64(p), _f64(setup)
+        n_r, n_u = len(cfg.rotor_nodes), np.shape(setup.mixer)[1]
+        if guess is None:
+            u0 = jnp.ones(n_u) if setup.rpm is not None else jnp.linalg.pinv(st.mixer) @ jnp.full(n_r, 0.3)
+            z = jnp.concatenate([u0, jnp.zeros(2 + 2 * n_r)])
+        else:
+            z = jnp.asarray(guess, jnp.float64)
+        z = z.at[:n_u].set(jnp.where(st.free > 0, z[:n_u], st.u_fixed))
+        args = (p64, st, jnp.float64(rho), jnp.float64(speed))
         for _ in range(iterations):
             z = _newton_step(cfg, z, *args)
-        r, m, a, b, c, power = _trim_report(cfg, z, *args)
+        if n_u > 4 and setup.cmd_range is not None:  # redundant per-rotor controls: allocate for margin
+            z = _bounded_trim(cfg, z, *args)
+            for _ in range(POLISH_ITERATIONS):
+                z = _newton_step(cfg, z, *args)
+        r, m, a, b, c, power, torque, x_trim = _trim_report(cfg, z, *args)
+        r = r * st.weight
         weight = float(p64.airframe.mass) * 9.80665
         f_res = float(jnp.linalg.norm(r[:3]) * p64.airframe.mass / weight)
         m_res = float(jnp.linalg.norm(r[3:6] * p64.airframe.inertia) / (weight * p64.rotor.radius[0]))
-        return TrimPoint(speed, np.asarray(z[:4]), jax.tree.map(np.asarray, m), f_res, m_res,
-                         np.asarray(a), np.asarray(b), np.asarray(c), float(power))
+        return TrimPoint(speed, np.asarray(z[:n_u]), jax.tree.map(np.asarray, m), f_res, m_res,
+                         np.asarray(a), np.asarray(b), np.asarray(c), float(power), np.asarray(torque),
+                         np.asarray(x_trim))
 
 
-def _trim_mech(cfg: DrivetrainConfig, p: PlantParams, z, speed) -> Mech:
-    euler = jnp.stack([z[4], z[5], 0.0])
+def guess_from(tp: TrimPoint) -> np.ndarray:
+    """The unknowns z of a trim point, to start the next trim from."""
+    return np.concatenate([tp.controls, np.asarray(tp.mech.body.euler[:2]), np.asarray(tp.mech.flap).ravel()])
+
+
+def _trim_mech(cfg: DrivetrainConfig, p: PlantParams, st: TrimSetup, z, speed) -> Mech:
+    n_u = st.mixer.shape[1]
+    euler = jnp.stack([z[n_u], z[n_u + 1], 0.0])
     vel = body_to_ned(euler).T @ jnp.stack([speed, 0.0, 0.0])
     body = RigidBody(jnp.zeros(3), vel, euler, jnp.zeros(3))
-    return Mech(body, z[6:].reshape(-1, 2), jnp.full(cfg.n_nodes, p.drivetrain.omega_nominal))
+    omega = _node_speeds(cfg, _rotor_speeds(p, st, z[:n_u]), p.drivetrain.omega_nominal)
+    return Mech(body, z[n_u + 2:].reshape(-1, 2), omega)
 
 
-def _residual(cfg: DrivetrainConfig, z, p, mixer, rho, speed):
-    d = plant_derivative(cfg, p, _trim_mech(cfg, p, z, speed), _inputs(cfg, p, mixer, z[:4], rho))
-    return jnp.concatenate([d.body.vel, d.body.rates, d.flap.reshape(-1)])
+def _residual(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
+    n_u = st.mixer.shape[1]
+    d = plant_derivative(cfg, p, _trim_mech(cfg, p, st, z, speed), _inputs(cfg, p, st, z[:n_u], rho))
+    return jnp.concatenate([d.body.vel, d.body.rates, d.flap.reshape(-1)]) * st.weight
+
+
+def _jacobian(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
+    """d residual / dz with the held controls' columns zeroed."""
+    n_u = st.mixer.shape[1]
+    jac = jax.jacfwd(_residual, argnums=1)(cfg, z, p, st, rho, speed)
+    return jac * jnp.concatenate([st.free, jnp.ones(z.shape[0] - n_u)])[None, :]
 
 
 @partial(jax.jit, static_argnums=0)
-def _newton_step(cfg: DrivetrainConfig, z, p, mixer, rho, speed):
-    r = _residual(cfg, z, p, mixer, rho, speed)
-    jac = jax.jacfwd(_residual, argnums=1)(cfg, z, p, mixer, rho, speed)
-    return z - jnp.linalg.solve(jac, r)
+def _newton_step(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
+    """Minimum-norm Newton step, at most MAX_STEP long (damped far from the solution)."""
+    r = _residual(cfg, z, p, st, rho, speed)
+    dz = jnp.linalg.lstsq(_jacobian(cfg, z, p, st, rho, speed), r)[0]
+    return z - dz * jnp.minimum(1.0, MAX_STEP / jnp.max(jnp.abs(dz)))
 
 
 @partial(jax.jit, static_argnums=0)
-def _trim_report(cfg: DrivetrainConfig, z, p, mixer, rho, speed):
-    m = _trim_mech(cfg, p, z, speed)
-    u = _inputs(cfg, p, mixer, z[:4], rho)
-    a, b, c = linearize(cfg, p, mixer, m, z[:4], rho)
-    power = jnp.sum(loads(cfg, p, m, u).torque) * p.drivetrain.omega_nominal
-    return _residual(cfg, z, p, mixer, rho, speed), m, a, b, c, power
+def _residual_and_jacobian(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
+    return _residual(cfg, z, p, st, rho, speed), _jacobian(cfg, z, p, st, rho, speed)
 
 
-def linearize(cfg: DrivetrainConfig, p: PlantParams, mixer, m: Mech, u, rho):
-    """(A, B, C) of the regulated state about (m, u); C maps it to the tracked outputs."""
-    omega = m.omega[0]
+def _bounded_trim(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
+    """The trim with every running rotor's command inside its range less ALLOCATION_MARGIN,
+    from z: bounded least squares (SciPy's trust-region reflective) on the residual, plus a
+    small pull of the commands towards the middle of the range so that redundant rotors share
+    the load. Returns z (check its residual: the bounds may leave no exact trim)."""
+    n_u = st.mixer.shape[1]
+    per_rotor = np.allclose(np.asarray(st.mixer), np.eye(n_u))
+    lo_c, hi_c = (float(v) for v in st.cmd_range)
+    mid = 0.5 * (lo_c + hi_c)
+    free = np.asarray(st.free) > 0
+    lo = np.full(z.shape[0], -np.inf)
+    hi = np.full(z.shape[0], np.inf)
+    if per_rotor:
+        lo[:n_u][free], hi[:n_u][free] = lo_c + ALLOCATION_MARGIN, hi_c - ALLOCATION_MARGIN
+    pull = ALLOCATION_PULL * free
+
+    def fun(x):
+        r, _ = _residual_and_jacobian(cfg, jnp.asarray(x), p, st, rho, speed)
+        return np.concatenate([np.asarray(r), pull * (x[:n_u] - mid)])
+
+    def jac(x):
+        _, j = _residual_and_jacobian(cfg, jnp.asarray(x), p, st, rho, speed)
+        jp = np.zeros((n_u, x.shape[0]))
+        jp[np.arange(n_u), np.arange(n_u)] = pull
+        return np.vstack([np.asarray(j), jp])
+
+    x0 = np.clip(np.asarray(z), lo + 1e-9, hi - 1e-9)
+    sol = least_squares(fun, x0, jac=jac, bounds=(lo, hi), method="trf", xtol=1e-14, ftol=1e-14, gtol=1e-14)
+    x = sol.x.copy()
+    x[:n_u] = np.where(free, x[:n_u], np.asarray(st.u_fixed))  # held controls stay held
+    return jnp.asarray(x)
+
+
+@partial(jax.jit, static_argnums=0)
+def _trim_report(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
+    n_u = st.mixer.shape[1]
+    m = _trim_mech(cfg, p, st, z, speed)
+    u = _inputs(cfg, p, st, z[:n_u], rho)
+    rl = loads(cfg, p, m, u)
+    torque = jnp.where(st.on > 0, rl.torque, 0.0)
+    x_trim = jnp.concatenate([regulated_state(m), _rpm_trim_states(cfg, p, st, m, torque)])
+    a, b, c = linearize(cfg, p, st, m, z[:n_u], x_trim, rho)
+    power = jnp.sum(torque * m.omega[jnp.array(cfg.rotor_nodes)])
+    return _residual(cfg, z, p, st, rho, speed), m, a, b, c, power, torque, x_trim
+
+
+def _rpm_trim_states(cfg: DrivetrainConfig, p: PlantParams, st: TrimSetup, m: Mech, torque):
+    """Variable RPM: rotor speeds [rad/s] and speed-loop integrators [A] at trim (the integrator
+    holds the current whose motor torque balances the rotor's); nothing for collective pitch."""
+    if st.rpm is None:
+        return jnp.zeros(0)
+    dp = p.drivetrain
+    iq = torque / (dp.eta_rotor * dp.eta_drive * dp.gear_ratio * st.rpm.kt)
+    return jnp.concatenate([m.omega[jnp.array(cfg.rotor_nodes)], iq])
+
+
+def linearize(cfg: DrivetrainConfig, p: PlantParams, st: TrimSetup, m: Mech, u, x0, rho):
+    """(A, B, C) of the regulated state about (m, u); C maps it to the tracked outputs. With rpm
+    control the state also holds the rotor speeds and the speed integrators (see module doc)."""
+    n_r = len(cfg.rotor_nodes)
+    n_base = 10 + 2 * n_r
+    om = p.drivetrain.omega_nominal
+
+    def mech_of(x):
+        body = RigidBody(jnp.stack([jnp.zeros_like(x[9]), x[9], jnp.zeros_like(x[9])]), x[0:3], x[6:9], x[3:6])
+        speeds = m.omega[jnp.array(cfg.rotor_nodes)] if st.rpm is None else x[n_base:n_base + n_r]
+        omega = m.omega if st.rpm is None else _node_speeds(cfg, speeds, om)
+        return Mech(body, x[10:n_base].reshape(-1, 2), omega)
 
     def f(x, u):
-        mm = _mech_from_regulated(x, cfg.n_nodes, omega)
-        d = plant_derivative(cfg, p, mm, _inputs(cfg, p, mixer, u, rho))
-        return jnp.concatenate([d.body.vel, d.body.rates, d.body.euler, d.body.pos[1:2], d.flap.reshape(-1)])
+        mm = mech_of(x)
+        base = lambda d: jnp.concatenate([d.body.vel, d.body.rates, d.body.euler, d.body.pos[1:2],  # noqa: E731
+                                          d.flap.reshape(-1)])
+        if st.rpm is None:
+            return base(plant_derivative(cfg, p, mm, _inputs(cfg, p, st, u, rho)))
+        gear = p.drivetrain.gear_ratio
+        err = gear * (om * (st.mixer @ u) - x[n_base:n_base + n_r]) * st.on  # motor-shaft speed error
+        torque = st.rpm.kt * (st.rpm.kp * err + x[n_base + n_r:])
+        d = plant_derivative(cfg, p, mm, _inputs(cfg, p, st, u, rho, torque * st.on))
+        return jnp.concatenate([base(d), d.omega[jnp.array(cfg.rotor_nodes)], st.rpm.ki * err])
 
     def h(x):
-        return tracked_outputs(_mech_from_regulated(x, cfg.n_nodes, omega))
+        return tracked_outputs(mech_of(x))
 
-    x0 = regulated_state(m)
     return jax.jacfwd(f, argnums=0)(x0, u), jax.jacfwd(f, argnums=1)(x0, u), jax.jacfwd(h)(x0)

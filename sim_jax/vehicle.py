@@ -16,7 +16,7 @@ import jax.numpy as jnp
 
 from sim_jax import atmosphere, controller, guidance, metrics, transmission
 from sim_jax.airframe import body_to_ned
-from sim_jax.faults import Component, Effect, FaultSet, active, scale
+from sim_jax.faults import Component, Effect, FaultSet, active, detected_effect, scale
 from sim_jax.electric_powertrain import ElectricParams, ElectricState, electric_step
 from sim_jax.hybrid_powertrain import HybridParams, HybridState, hybrid_step
 from sim_jax.powertrain import PowerOut
@@ -38,6 +38,7 @@ class VehicleConfig:
     name: str
     drivetrain: transmission.DrivetrainConfig
     powertrain: str = "electric"  # key of POWERTRAINS: which stage drives the drivetrain
+    thrust_control: str = "collective"  # key of THRUST_CONTROLS: what the rotor commands set
     dt: float = 0.02  # vehicle step [s]
     n_fault_slots: int = 3  # K: fault events per branch
 
@@ -56,7 +57,7 @@ class VehicleParams(NamedTuple):
 
 class VehicleState(NamedTuple):
     mech: Mech
-    integ: jnp.ndarray  # (4,) LQI integrators
+    integ: jnp.ndarray  # (4,) LQI integrators (tracked outputs)
     power: ElectricState | TurboshaftPowertrainState | HybridState  # cfg.powertrain's
     guid: guidance.GuidanceState
     turb: jnp.ndarray  # (3,) Dryden turbulence velocity NED [m/s]
@@ -103,11 +104,46 @@ POWERTRAINS: dict[str, Powertrain] = {
 """Stages by VehicleConfig.powertrain (a static string: the choice is made at trace time)."""
 
 
-def _mitigation(p: VehicleParams, f: FaultSet, t):
-    """Mitigation asked by the faults detected by time t (max over detected events)."""
+class ThrustControl(NamedTuple):
+    """How rotor commands act: rotor_inputs(control params, command (n,), omega_nominal) ->
+    (collective (n,) [rad], rotor speed reference (n,) or () [rad/s]); feedback(mech, rotor
+    nodes, powertrain state) -> the regulated states beyond controller.regulated_state."""
+
+    rotor_inputs: Callable
+    feedback: Callable
+
+
+THRUST_CONTROLS: dict[str, ThrustControl] = {
+    "collective": ThrustControl(lambda cp, cmd, om: (cmd, om), lambda m, nodes, ps: jnp.zeros(0, m.omega.dtype)),
+    "rpm": ThrustControl(lambda cp, cmd, om: (cp.fixed_pitch, cmd * om),
+                         lambda m, nodes, ps: jnp.concatenate([m.omega[nodes], ps.speed.integ])),
+}
+"""Stages by VehicleConfig.thrust_control: collective pitch at a governed rotor speed, or fixed
+pitch with each rotor's speed reference commanded (variable RPM; its speed loop and rotor speed
+are states of the LQI, sim_jax.trim)."""
+
+ROTOR_LOSS = ((Component.MOTOR, Effect.NO_TORQUE), (Component.MOTOR, Effect.SHORT_CIRCUIT_1))
+"""Drive faults that leave its shaft without torque for good (short_circuit_1: after the trip)."""
+
+
+def lost_rotors(dcfg: transmission.DrivetrainConfig, f: FaultSet, t) -> jnp.ndarray:
+    """(n_rotors,) bool: as far as the monitor knows (detected faults), no working power unit
+    turns the rotor: its shaft or bearing broke, or every drive of its group is dead."""
+    reach = transmission.groups(dcfg, transmission.link_intact(dcfg, f, t, detected_effect))
+    n_d = len(dcfg.drive_nodes)
+    dead = jnp.zeros(n_d, bool)
+    for comp, eff in ROTOR_LOSS:
+        dead = dead | detected_effect(f, comp, eff, n_d, t)
+    path = reach[jnp.array(dcfg.rotor_nodes)][:, jnp.array(dcfg.drive_nodes)]
+    return path @ (~dead).astype(path.dtype) < 0.5
+
+
+def _mitigation(p: VehicleParams, f: FaultSet, t, config):
+    """Mitigation asked by the faults detected by time t (max over detected events) and by the
+    gain set flying the vehicle (a degraded configuration may ask for more)."""
     det = (f.component != Component.NONE) & (t >= f.onset + f.latency)
     codes = p.guidance.mitigation_of_effect[f.effect]
-    return jnp.max(jnp.where(det, codes, guidance.CONTINUE))
+    return jnp.maximum(jnp.max(jnp.where(det, codes, guidance.CONTINUE)), p.guidance.mitigation_of_config[config])
 
 
 def _efficiencies(cfg: VehicleConfig, p: VehicleParams, f: FaultSet, t):
@@ -159,18 +195,24 @@ def step(cfg: VehicleConfig, p: VehicleParams, s: VehicleState, f: FaultSet):
     v_ned = body_to_ned(m.body.euler) @ m.body.vel
     rho, wind, turb = _environment(p, s, h, v_ned, dt)
     contact = (h <= 0.0) & (v_ned[2] > 0.05)
+    rotor_nodes = jnp.array(dcfg.rotor_nodes)
+    lost = lost_rotors(dcfg, f, t)
+    config = controller.configuration(p.control, lost)
 
     with jax.named_scope("guidance"):
         gs, ref = guidance.guidance_step(p.guidance, s.guid, m.body.pos[0], h, v_ned[0], -v_ned[2], t, dt,
-                                         _mitigation(p, f, t), contact)
+                                         _mitigation(p, f, t, config), contact)
     with jax.named_scope("controller"):
-        integ, collective, _ = controller.control_law(p.control, s.integ, m, ref.vx, ref.climb, dt)
+        thrust = THRUST_CONTROLS[cfg.thrust_control]
+        integ, command, _ = controller.control_law(p.control, s.integ, m, thrust.feedback(m, rotor_nodes, s.power),
+                                                   ref.vx, ref.climb, dt, config)
+        collective, omega_ref = thrust.rotor_inputs(p.control, command, dp.omega_nominal)
     reach = transmission.groups(dcfg, transmission.link_intact(dcfg, f, t))
     with jax.named_scope("powertrain"):
         omega_units = m.omega[jnp.array(dcfg.drive_nodes)] * dp.gear_ratio
         group = transmission.group_ids(reach)[jnp.array(dcfg.drive_nodes)]
         stage = POWERTRAINS[cfg.powertrain]
-        power, dout = stage.step(p.power, s.power, dp.omega_nominal * dp.gear_ratio, omega_units, group,
+        power, dout = stage.step(p.power, s.power, omega_ref * dp.gear_ratio, omega_units, group,
                                  rho / atmosphere.RHO0, f, t, dt)
     with jax.named_scope("plant"):
         rotor_eta, drive_eta = _efficiencies(cfg, p, f, t)
@@ -187,10 +229,14 @@ def step(cfg: VehicleConfig, p: VehicleParams, s: VehicleState, f: FaultSet):
     finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(mech)]))
     done = (contact & ~supported) | (kinds[gs.seg] == Kind.DONE) | (attitude > p.upset_attitude) | ~finite
 
-    omega_rotor = mech.omega[jnp.array(dcfg.rotor_nodes)]
+    omega_rotor = mech.omega[rotor_nodes]
     p_mcp, p_max = stage.ratings(p.power)
+    # rotor speed against what is asked of it (nominal, or the rpm reference), over the rotors
+    # still meant to turn: a lost or switched-off rotor is judged by what the vehicle does
+    meant = ~(lost | p.control.rotor_off[config])
+    speed_ratio = omega_rotor / jnp.maximum(omega_ref, 0.05 * dp.omega_nominal)
     sample = metrics.Sample(
-        rotor_speed_ratio=omega_rotor / dp.omega_nominal,
+        rotor_speed_ratio=jnp.where(meant, speed_ratio, 1.0),
         attitude=attitude,
         rate=jnp.linalg.norm(mech.body.rates),
         altitude_error=jnp.where(h > 1.0, s.alt_cmd - h, 0.0),

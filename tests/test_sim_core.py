@@ -30,7 +30,7 @@ def test_hover_power_matches_momentum_theory_with_figure_of_merit():
 
 def test_closed_loop_poles_of_every_scheduled_point_are_stable():
     cp = control_params(SPEC)
-    for tp, k in zip(trim_schedule(SPEC), cp.gain):
+    for tp, k in zip(trim_schedule(SPEC), cp.gain[0]):  # configuration 0: the intact vehicle
         poles = closed_loop_poles(tp.a, tp.b, tp.c, np.asarray(k, np.float64))
         assert poles.real.max() < -1e-3, tp.speed
         assert np.abs(poles).max() * 0.05 < 1.0  # slow enough for the 20 Hz discrete controller

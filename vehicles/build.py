@@ -2,7 +2,7 @@
 LQI-scheduled controller, mission, initial state."""
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import lru_cache, partial
 
 import jax
 import jax.numpy as jnp
@@ -10,7 +10,7 @@ import numpy as np
 
 from sim_jax import atmosphere, guidance, mission
 from sim_jax.airframe import AirframeParams, RigidBody
-from sim_jax.controller import ControlParams, regulated_state
+from sim_jax.controller import ControlParams
 from sim_jax.faults import Effect
 from sim_jax import battery as bt
 from sim_jax import efficiency_map as emap
@@ -22,22 +22,24 @@ from sim_jax import turboshaft as ts
 from sim_jax.electric_powertrain import ElectricParams, initial_electric_state
 from sim_jax.hybrid_powertrain import HybridParams, initial_hybrid_state
 from sim_jax.turboshaft_powertrain import TurboshaftPowertrainParams, initial_turboshaft_powertrain_state
-from sim_jax.lqi import lqi_gain
 from sim_jax.metrics import fresh_metrics
 from sim_jax.plant import Mech, PlantParams
-from sim_jax.rotor import RotorParams
-from sim_jax.transmission import DrivetrainConfig, DrivetrainParams, quad_central_gearbox, quad_cross_shafted
-from sim_jax.trim import TrimPoint, trim_level
+from sim_jax.rotor import RotorParams, solve_inflow, thrust_coefficient
+from sim_jax.transmission import DrivetrainConfig, DrivetrainParams, independent, quad_central_gearbox, quad_cross_shafted
+from sim_jax.trim import RpmLoop, TrimPoint, TrimSetup, guess_from, nominal_setup, trim_level
 from sim_jax.vehicle import VehicleConfig, VehicleParams, VehicleState
 from vehicles.common import VehicleSpec
+from vehicles.configurations import MITIGATION as CONFIG_MITIGATION
+from vehicles.configurations import Design, design_all
 
 F32 = jnp.float32
-SPEED_LOOP_BANDWIDTH = 8.0  # [rad/s] master speed loop (0.31 % droop on a motor loss, helper measurement)
 SCHEDULE_FRACTIONS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.12)  # of the cruise speed
-# LQI weights by Bryson's rule: largest acceptable deviation of each regulated quantity.
-MAX_DEV_STATE = (1.0, 1.0, 0.5, 0.3, 0.3, 0.3, 0.1, 0.1, 0.1, 3.0)  # u v w [m/s] p q r [rad/s] phi theta psi [rad] y [m]
-MAX_DEV_INTEG = (5.0, 2.0, 10.0, 1.0)  # integral of: speed error [m], climb error [m], y [m s], psi [rad s]
-MAX_CONTROL = (0.02, 0.01, 0.01, 0.02)  # collective, longitudinal, lateral, pedal [rad]
+COLLECTIVE_RANGE = (np.radians(-5.0), np.radians(35.0))  # [rad] commanded blade pitch
+# [m] anti-windup bound of the climb-rate integrator: a variable-RPM vehicle holds a steady
+# 900 ft/min climb on this integrator (the level-flight schedule has no climb power; the rotor
+# speed feedback pulls towards the level trim), which needs ~60 m of climb error; 30 m left a
+# 1.3 m/s shortfall
+CLIMB_INTEGRATOR_LIMIT = {"collective": 30.0, "rpm": 100.0}
 
 # Mitigation after a detected fault, per effect (sim_jax.guidance codes): efficiency losses are
 # flown on; a lost or degraded power path leaves the vehicle one failure from a catastrophe, so
@@ -55,38 +57,45 @@ MITIGATION = {
 }
 
 
-def rotor_params(s: VehicleSpec) -> RotorParams:
-    d = 2.0 * s.radius
-    a = 0.5 * s.hub_spacing * d
-    xs = np.array([a, -a, -a, a]) - s.cg_forward  # 1 front-right, 2 rear-right, 3 rear-left, 4 front-left
-    ys = np.array([a, a, -a, -a])
-    zs = -d * (s.hub_height + s.rear_rise * (xs < 0))
+def _hover_ct(s: VehicleSpec) -> float:
     rho0, _, _ = atmosphere.isa(s.ground_altitude, s.delta_isa)
-    area = np.pi * s.radius**2
-    ct = s.gross_mass * atmosphere.G0 / 4.0 / (float(rho0) * area * s.tip_speed**2)
-    cd0 = 8.0 / s.solidity * ct**1.5 / np.sqrt(2.0) * (1.0 / s.figure_of_merit - s.kappa)
+    return s.gross_mass * atmosphere.G0 / s.n_rotors / (float(rho0) * np.pi * s.radius**2 * s.tip_speed**2)
+
+
+def rotor_params(s: VehicleSpec) -> RotorParams:
+    """Rotor i (1-based) at azimuth (2 i - 1) 180 deg / n from the nose, clockwise seen from
+    above: 1 front-right, then round to the front-left (the quadrotor's 1 front-right, 2 rear-right,
+    3 rear-left, 4 front-left); rear hubs raised by rear_rise."""
+    n, d = s.n_rotors, 2.0 * s.radius
+    az = np.pi / n * (2 * np.arange(n) + 1)
+    x_ring, ys = s.hub_ring_radius * np.cos(az), s.hub_ring_radius * np.sin(az)
+    xs = x_ring - s.cg_forward
+    zs = -d * (s.hub_height + s.rear_rise * (x_ring < -1e-9))
+    cd0 = 8.0 / s.solidity * _hover_ct(s) ** 1.5 / np.sqrt(2.0) * (1.0 / s.figure_of_merit - s.kappa)
     chord = s.solidity * np.pi * s.radius / s.n_blades
     blade_inertia = 1.225 * s.lift_slope * chord * s.radius**4 / s.lock
-    one = np.ones(4)
+    one = np.ones(n)
     return RotorParams(
         radius=one * s.radius, solidity=one * s.solidity, lift_slope=one * s.lift_slope, twist=one * s.twist,
         cd0=one * cd0, kappa=one * s.kappa, lock=one * s.lock, flap_freq=one * s.flap_freq,
         n_blades=one * s.n_blades, blade_inertia=one * blade_inertia,
-        hub=np.stack([xs, ys, zs], axis=1), spin=np.array([1.0, -1.0, 1.0, -1.0]),
+        hub=np.stack([xs, ys, zs], axis=1), spin=np.array(s.spins, float),
     )
 
 
 def drivetrain_config(s: VehicleSpec) -> DrivetrainConfig:
-    """Central gearbox for the turboshaft quad, cross-shafted motor gearboxes otherwise."""
-    return quad_central_gearbox() if s.powertrain == "turboshaft" else quad_cross_shafted()
+    """The spec's drivetrain: central gearbox, cross-shafted motor gearboxes, or one motor per rotor."""
+    return {"central_gearbox": quad_central_gearbox, "cross_shafted": quad_cross_shafted,
+            "independent": lambda: independent(s.n_rotors)}[s.drivetrain]()
 
 
 def _base_inertia(s: VehicleSpec) -> np.ndarray:
-    """(9,) rotor-equivalent inertia of rotors 1-4, their gearbox (and motor) nodes and the
-    hub [kg m^2]: the drivetrain without the engines."""
+    """(n_nodes,) rotor-equivalent inertia of the rotors, their gearbox (and motor) nodes and,
+    on a shafted drivetrain, the hub [kg m^2]: the drivetrain without the engines."""
     rotor_j = 1.1 * s.n_blades * rotor_params(s).blade_inertia[0]  # blades + 10 % hub (EST)
     unit = s.gearbox_inertia + (s.motors.inertia * gear_ratio(s) ** 2 if s.motors else 0.0)
-    return np.array([rotor_j] * 4 + [unit] * 4 + [s.hub_inertia])
+    hub = [] if s.drivetrain == "independent" else [s.hub_inertia]
+    return np.array([rotor_j] * s.n_rotors + [unit] * s.n_rotors + hub)
 
 
 @lru_cache(maxsize=8)
@@ -100,49 +109,109 @@ def engine_params(s: VehicleSpec) -> ts.TurboshaftParams:
 
 
 def gear_ratio(s: VehicleSpec) -> float:
-    """Power-unit speed over rotor speed [-]: motor rated speed, or engine rated PT speed."""
+    """Power-unit speed over rotor speed [-]: motor rated speed, or engine rated PT speed; 1 for
+    motors on the rotor shaft."""
     if s.powertrain == "turboshaft":
         return float(engine_params(s).np_rated) / s.omega_nominal
-    return s.motors.rated_speed / s.omega_nominal
+    return 1.0 if s.direct_drive else s.motors.rated_speed / s.omega_nominal
+
+
+def n_units(s: VehicleSpec) -> int:
+    """Power units driving the drivetrain: motors, or engines."""
+    return len(drivetrain_config(s).drive_nodes)
 
 
 def plant_params(s: VehicleSpec) -> PlantParams:
     rp = rotor_params(s)
     k = np.array(s.gyration) * s.radius
     af = AirframeParams(np.float64(s.gross_mass), s.gross_mass * k**2, np.array(s.drag_area))
-    n_units = len(drivetrain_config(s).drive_nodes)
     inertia = _base_inertia(s)
     if s.powertrain == "turboshaft":  # engine nodes: the power turbines, rotor-equivalent
-        inertia = np.concatenate([inertia, np.full(n_units, float(engine_params(s).pt_inertia) * gear_ratio(s) ** 2)])
+        inertia = np.concatenate([inertia, np.full(n_units(s), float(engine_params(s).pt_inertia) * gear_ratio(s) ** 2)])
     dp = DrivetrainParams(
-        inertia=inertia, gear_ratio=np.full(n_units, gear_ratio(s)), eta_drive=np.full(n_units, s.eta_clutch),
-        eta_rotor=np.full(4, s.eta_gear * s.eta_cross), omega_nominal=np.float64(s.omega_nominal),
+        inertia=inertia, gear_ratio=np.full(n_units(s), gear_ratio(s)), eta_drive=np.full(n_units(s), s.eta_clutch),
+        eta_rotor=np.full(s.n_rotors, s.eta_gear * s.eta_cross), omega_nominal=np.float64(s.omega_nominal),
     )
     return PlantParams(af, rp, dp)
 
 
-def mixer(rp: RotorParams) -> np.ndarray:
-    """(4, 4) rotor collective per control: collective, longitudinal (nose up), lateral (right
-    roll), pedal (nose right)."""
+def mixer(s: VehicleSpec) -> np.ndarray:
+    """(n_rotors, n_u) rotor command per control. Shafted quadrotors: collective, longitudinal
+    (nose up), lateral (right roll), pedal (nose right) to the four collectives. One motor per
+    rotor: each rotor is its own control (the LQI allocates; a lost rotor is a lost column)."""
+    if s.drivetrain == "independent":
+        return np.eye(s.n_rotors)
+    rp = rotor_params(s)
     return np.stack([np.ones(4), np.sign(rp.hub[:, 0]), -np.sign(rp.hub[:, 1]), rp.spin], axis=1)
 
 
-@lru_cache(maxsize=8)
+def command_range(s: VehicleSpec) -> tuple[float, float]:
+    """Bounds of a running rotor's command: collective [rad], or speed over nominal [-]."""
+    return (s.min_speed_ratio, s.max_speed_ratio) if s.thrust_control == "rpm" else COLLECTIVE_RANGE
+
+
+def _rho(s: VehicleSpec) -> float:
+    return float(atmosphere.isa(s.ground_altitude, s.delta_isa)[0])
+
+
+def trim_setup(s: VehicleSpec) -> TrimSetup:
+    """The intact vehicle's controls: collective through the mixer, or fixed pitch and the rotor
+    speed references with the motors' speed PI (sim_jax.trim.RpmLoop)."""
+    rpm = None
+    if s.thrust_control == "rpm":
+        sp = electric_params(s).speed
+        kt = float(ed.torque_constant(electric_params(s).drive))
+        rpm = RpmLoop(np.full(s.n_rotors, fixed_pitch(s)), float(sp.kp), float(sp.ki), kt)
+    return nominal_setup(mixer(s), s.n_rotors, rpm, command_range(s))
+
+
+def fixed_pitch(s: VehicleSpec) -> float:
+    """Blade root pitch [rad] of a fixed-pitch rotor: an isolated rotor at the nominal speed in
+    hover out of ground effect carries its share of the weight (C_T of _hover_ct)."""
+    rp = rotor_params(s)
+    one = jax.tree.map(lambda a: np.asarray(a)[:1], rp._replace(hub=rp.hub[:1]))
+    ct = _hover_ct(s)
+    zero = np.zeros(1)
+    theta = np.full(1, 0.2)
+    for _ in range(30):  # C_T is affine in theta at a given inflow: fixed-point on the inflow
+        lam = solve_inflow(one, theta, zero, zero)
+        theta = theta + (ct - thrust_coefficient(one, theta, zero, lam)) / (0.5 * one.solidity * one.lift_slope / 3.0)
+    return float(np.asarray(theta)[0])
+
+
+@lru_cache(maxsize=16)
+def designs(s: VehicleSpec) -> tuple[Design, ...]:
+    """Gain schedules of the intact vehicle and, with one motor per rotor, of each rotor lost
+    (vehicles.configurations)."""
+    speeds = tuple(frac * s.cruise_speed for frac in SCHEDULE_FRACTIONS)
+    return design_all(drivetrain_config(s), plant_params(s), trim_setup(s), _rho(s), speeds, command_range(s),
+                      s.thrust_control, s.drivetrain == "independent", partial(rotor_torque_limit, s))
+
+
+def rotor_torque_limit(s: VehicleSpec, omega_rotor: np.ndarray) -> np.ndarray:
+    """Most torque [N m] each rotor's drives can give it at rotor speed omega_rotor [rad/s]: the
+    IRP (or peak) torque, constant below the base speed, constant power above, through the gears
+    (shafted drivetrains: every motor's share; engines: their MRP)."""
+    if s.powertrain == "turboshaft":
+        return np.full_like(omega_rotor, np.inf)
+    motor_speed = np.maximum(omega_rotor * gear_ratio(s), s.motors.rated_speed)
+    share = n_units(s) / s.n_rotors
+    return share * s.motors.irp / motor_speed * gear_ratio(s) * s.eta_gear * s.eta_cross * s.eta_clutch
+
+
 def trim_schedule(s: VehicleSpec) -> tuple[TrimPoint, ...]:
-    return trim_sweep(s, tuple(frac * s.cruise_speed for frac in SCHEDULE_FRACTIONS))
+    """The intact vehicle's trims at the scheduled speeds."""
+    return designs(s)[0].points
 
 
 @lru_cache(maxsize=32)
 def trim_sweep(s: VehicleSpec, speeds: tuple[float, ...]) -> tuple[TrimPoint, ...]:
-    """Level-flight trims at increasing speeds [m/s] (each from the previous one)."""
-    cfg = drivetrain_config(s)
-    pp = plant_params(s)
-    mx = mixer(pp.rotor)
-    rho, _, _ = atmosphere.isa(s.ground_altitude, s.delta_isa)
+    """Level-flight trims of the intact vehicle at increasing speeds [m/s] (each from the previous one)."""
+    cfg, pp, st = drivetrain_config(s), plant_params(s), trim_setup(s)
     points, guess = [], None
     for v in speeds:
-        tp = trim_level(cfg, pp, mx, float(rho), v, guess)
-        guess = np.concatenate([tp.controls, np.asarray(tp.mech.body.euler[:2]), np.asarray(tp.mech.flap).ravel()])
+        tp = trim_level(cfg, pp, st, _rho(s), v, guess)
+        guess = guess_from(tp)
         points.append(tp)
     return tuple(points)
 
@@ -192,17 +261,18 @@ def mission_fuel(s: VehicleSpec) -> float:
 
 
 def control_params(s: VehicleSpec) -> ControlParams:
-    pts = trim_schedule(s)
-    n_flap = 8
-    q = np.concatenate([1.0 / np.square(MAX_DEV_STATE), np.zeros(n_flap), 1.0 / np.square(MAX_DEV_INTEG)])
-    r = 1.0 / np.square(MAX_CONTROL)
-    gains = [lqi_gain(tp.a, tp.b, tp.c, q, r) for tp in pts]
-    x_trim = [np.asarray(regulated_state(tp.mech)) for tp in pts]
+    """The LQI schedules of every configuration (vehicles.configurations), stacked."""
+    ds = designs(s)
+    lo, hi = command_range(s)
     return ControlParams(
-        speeds=np.array([tp.speed for tp in pts]), u_trim=np.stack([tp.controls for tp in pts]),
-        x_trim=np.stack(x_trim), gain=np.stack(gains), mixer=mixer(rotor_params(s)),
-        collective_min=np.float64(np.radians(-5.0)), collective_max=np.float64(np.radians(35.0)),
-        integ_limit=np.array([30.0, 30.0, 100.0, 5.0]),
+        speeds=np.array([tp.speed for tp in ds[0].points]),
+        u_trim=np.array([[tp.controls for tp in d.points] for d in ds]),
+        x_trim=np.array([[tp.x_trim for tp in d.points] for d in ds]),
+        gain=np.array([d.gains for d in ds]), mixer=mixer(s),
+        cmd_min=np.float64(lo), cmd_max=np.float64(hi),
+        integ_limit=np.array([30.0, CLIMB_INTEGRATOR_LIMIT[s.thrust_control], 100.0, 5.0]),
+        rotor_off=np.array([[i in d.off for i in range(s.n_rotors)] for d in ds]),
+        fixed_pitch=np.full(s.n_rotors, fixed_pitch(s) if s.thrust_control == "rpm" else 0.0),
     )
 
 
@@ -244,29 +314,36 @@ def guidance_params(s: VehicleSpec, mission_name: str) -> guidance.GuidanceParam
         emergency_rate=np.float64(500 * 0.3048 / 60),  # EST: 500 ft/min power-on emergency descent
         touchdown_rate=np.float64(0.5 * s.vertical_rate),
         mitigation_of_effect=table,
+        mitigation_of_config=np.array([0 if mission_name.startswith("hover:") else CONFIG_MITIGATION[d.strategy]
+                                       for d in designs(s)], np.int32),
     )
 
 
-def electric_params(s: VehicleSpec) -> ElectricParams:
-    """PMSM drives sized to the vehicle's MCP/IRP, its pack, and the master-follower speed loop
-    (bandwidth 8 rad/s on the drivetrain inertia seen at one motor shaft)."""
+def drive_params(s: VehicleSpec) -> ed.DriveParams:
+    """The vehicle's PMSM drives, sized to its MCP/IRP at the motors' rated speed."""
     m = s.motors
-    drive = ed.drive_params(m.mcp, m.irp, size_ratio=m.mcp / 83.0e3)
+    return ed.drive_params(m.mcp, m.irp, size_ratio=m.mcp / 83.0e3, rated_speed=m.rated_speed)
+
+
+def electric_params(s: VehicleSpec) -> ElectricParams:
+    """PMSM drives, the pack, and the speed loop (master-follower on a shafted drivetrain, one
+    per motor otherwise) of bandwidth s.speed_loop_bandwidth on the inertia one motor turns."""
+    drive = drive_params(s)
     pack = bt.pack_params(s.battery_energy / 3600.0)
-    j_motor = float(plant_params(s).drivetrain.inertia.sum()) / gear_ratio(s) ** 2 / 4
+    j_motor = float(plant_params(s).drivetrain.inertia.sum()) / gear_ratio(s) ** 2 / n_units(s)
     kt = float(ed.torque_constant(drive))
-    speed = sc.speed_ctl_params(j_motor, SPEED_LOOP_BANDWIDTH, kt, float(drive.i_max))
+    speed = sc.speed_ctl_params(j_motor, s.speed_loop_bandwidth, kt, float(drive.i_max))
     return ElectricParams(drive, pack, speed)
 
 
 def electric_demand(s: VehicleSpec, rotor_power: float) -> float:
-    """Bus power [W] of the four drives at a total rotor shaft power [W], rated speed, from the
-    drives' loss map (planetary gearbox loss included, as in initial_state)."""
-    drive = ed.drive_params(s.motors.mcp, s.motors.irp, size_ratio=s.motors.mcp / 83.0e3)
-    torque = rotor_power / 4 / s.motors.rated_speed / s.eta_gear
-    w = s.motors.rated_speed
+    """Bus power [W] of the drives at a total rotor shaft power [W], nominal rotor speed, from
+    the drives' loss map (reduction gearbox loss included, as in initial_state)."""
+    drive = drive_params(s)
+    w = s.omega_nominal * gear_ratio(s)
+    torque = rotor_power / n_units(s) / w / s.eta_gear
     loss = emap.em_loss(drive.eff, torque, w) + emap.esc_loss(drive.eff, torque)
-    return float(4 * (torque * w + loss))
+    return float(n_units(s) * (torque * w + loss))
 
 
 def ems_params(s: VehicleSpec) -> ems.EmsParams:
@@ -296,7 +373,8 @@ def power_params(s: VehicleSpec):
 
 
 def config(s: VehicleSpec, dt: float = 0.02) -> VehicleConfig:
-    return VehicleConfig(name=s.name, drivetrain=drivetrain_config(s), powertrain=s.powertrain, dt=dt)
+    return VehicleConfig(name=s.name, drivetrain=drivetrain_config(s), powertrain=s.powertrain,
+                         thrust_control=s.thrust_control, dt=dt)
 
 
 def vehicle_params(s: VehicleSpec, mission_name: str, wind: atmosphere.WindParams | None = None) -> VehicleParams:
@@ -323,24 +401,31 @@ def initial_state(s: VehicleSpec, p: VehicleParams) -> VehicleState:
     m = p.guidance.mission
     h0 = float(m.h[0]) if int(m.kind[0]) == mission.Kind.HOVER else 0.0
     body = RigidBody(np.array([0.0, 0.0, -h0]), np.zeros(3), np.asarray(hover.mech.body.euler), np.zeros(3))
-    mech = Mech(body, np.asarray(hover.mech.flap), np.full(drivetrain_config(s).n_nodes, s.omega_nominal))
+    mech = Mech(body, np.asarray(hover.mech.flap), np.asarray(hover.mech.omega))
     st = VehicleState(
-        mech=mech, integ=np.zeros(4), power=_initial_power(s, p, hover.power), guid=guidance.initial_guidance(h0),
+        mech=mech, integ=np.zeros(4), power=_initial_power(s, p, hover), guid=guidance.initial_guidance(h0),
         turb=np.zeros(3), alt_cmd=np.float64(h0), metrics=fresh_metrics(), t=np.float64(0.0), k=np.int32(0),
         done=np.bool_(False), finite=np.bool_(True),
     )
     return to_f32(st)
 
 
-def _initial_power(s: VehicleSpec, p: VehicleParams, rotor_power: float):
-    """The powertrain in steady state at the rotors' hover shaft power [W]."""
+def _initial_power(s: VehicleSpec, p: VehicleParams, hover: TrimPoint):
+    """The powertrain in steady state at the hover trim: motors of a shafted drivetrain share the
+    rotors' total shaft power equally, a rotor's own motor carries that rotor's torque."""
     rho, _, _ = atmosphere.isa(s.ground_altitude, s.delta_isa)
     sigma = float(rho) / atmosphere.RHO0
+    rotor_power = hover.power
     if s.powertrain == "turboshaft":
         each = rotor_power / (s.eta_gear * s.eta_cross * s.eta_clutch) / s.engines.count
         return initial_turboshaft_powertrain_state(p.power, s.engines.count, each, sigma)
     elec = p.power.elec if s.powertrain == "hybrid" else p.power
-    power = initial_electric_state(elec, 4, rotor_power / 4 / s.motors.rated_speed / s.eta_gear)
+    if s.drivetrain == "independent":
+        dp = plant_params(s).drivetrain
+        torque = hover.rotor_torque / (dp.eta_rotor * dp.eta_drive * dp.gear_ratio)
+    else:
+        torque = rotor_power / n_units(s) / (s.omega_nominal * gear_ratio(s)) / s.eta_gear
+    power = initial_electric_state(elec, n_units(s), torque)
     if s.powertrain == "hybrid":
         power = initial_hybrid_state(p.power, power, electric_demand(s, rotor_power), sigma)
     return power

@@ -1,9 +1,18 @@
-"""What a quadrotor vehicle file declares: its sourced numbers, in SI units."""
+"""What a multicopter vehicle file declares: its sourced numbers, in SI units."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 POWERTRAINS = ("electric", "turboshaft", "hybrid")
+THRUST_CONTROLS = ("collective", "rpm")  # collective pitch at a governed speed | fixed pitch, variable RPM
+DRIVETRAINS = ("cross_shafted", "central_gearbox", "independent")
+
+
+def hub_ring(radius: float, n: int, spacing: float) -> float:
+    """Hub distance from the rotor-array centre [m]: n rotors of `radius` [m] on a regular
+    polygon whose side is the adjacent hub spacing x D (a quadrotor's square)."""
+    return spacing * 2.0 * radius / (2.0 * math.sin(math.pi / n))
 
 
 @dataclass(frozen=True)
@@ -66,6 +75,15 @@ class VehicleSpec:
     battery_energy: float | None = None  # [J] electric, hybrid
     engines: EngineSpec | None = None  # turboshaft, hybrid
     gearbox_inertia: float = 0.0  # rotor gearbox without a motor, rotor-equivalent [kg m^2]
+    n_rotors: int = 4
+    spins: tuple[int, ...] = (1, -1, 1, -1)  # per rotor, +1 counter-clockwise seen from above (P), -1 (N)
+    thrust_control: str = "collective"  # one of THRUST_CONTROLS
+    drivetrain: str = "cross_shafted"  # one of DRIVETRAINS; "independent": one motor per rotor, no shafting
+    direct_drive: bool = False  # motors on the rotor shafts (no reduction gearbox, no gearbox slots)
+    max_speed_ratio: float = 1.0  # rpm control: highest commanded rotor speed over omega_nominal [-]
+    min_speed_ratio: float = 1.0  # rpm control: lowest commanded rotor speed of a running rotor [-]
+    speed_loop_bandwidth: float = 8.0  # [rad/s] motor speed loop; the quads' 8 rad/s master loop gives
+    #   0.31 % droop on a motor loss (measured when it was designed)
 
     def __post_init__(self):
         needs = {"electric": ("motors", "battery_energy"), "turboshaft": ("engines",),
@@ -75,6 +93,23 @@ class VehicleSpec:
         missing = [f for f in needs[self.powertrain] if getattr(self, f) is None]
         if missing:
             raise ValueError(f"vehicle {self.name!r}: a {self.powertrain} powertrain needs {', '.join(missing)}")
+        if self.thrust_control not in THRUST_CONTROLS or self.drivetrain not in DRIVETRAINS:
+            raise ValueError(f"vehicle {self.name!r}: thrust control {self.thrust_control!r} / drivetrain "
+                             f"{self.drivetrain!r} not in {THRUST_CONTROLS} / {DRIVETRAINS}")
+        if len(self.spins) != self.n_rotors or any(abs(sp) != 1 for sp in self.spins):
+            raise ValueError(f"vehicle {self.name!r}: spins needs one +1/-1 per rotor ({self.n_rotors})")
+        if self.thrust_control == "rpm" and (self.powertrain != "electric" or self.drivetrain != "independent"):
+            raise ValueError(f"vehicle {self.name!r}: rpm control needs electric drives, one per rotor")
+
+    @property
+    def hub_ring_radius(self) -> float:
+        """Distance of the hubs from the rotor-array centre [m]."""
+        return hub_ring(self.radius, self.n_rotors, self.hub_spacing)
+
+    @property
+    def spin_layout(self) -> str:
+        """The spin pattern in the literature's letters, e.g. 'PNPNPN'."""
+        return "".join("P" if sp > 0 else "N" for sp in self.spins)
 
     @property
     def omega_nominal(self) -> float:
@@ -85,7 +120,7 @@ class VehicleSpec:
         """One line for `det vehicles`."""
         parts = []
         if self.motors:
-            parts.append(f"4 motors MCP/IRP {self.motors.mcp / 1e3:.1f}/{self.motors.irp / 1e3:.1f} kW")
+            parts.append(f"{self.n_rotors} motors MCP/IRP {self.motors.mcp / 1e3:.1f}/{self.motors.irp / 1e3:.1f} kW")
         if self.engines:
             parts.append(f"{self.engines.count} turboshaft(s) MRP {self.engines.mrp / 1e3:.0f} kW each,"
                          f" fuel {self.engines.fuel_capacity:.0f} kg")

@@ -56,7 +56,14 @@ SPEC_KEYS = {
                "inertia": "motor_inertia_kg_m2"},
     "engines": {"mrp": "engine_mrp_W", "count": "n_engines", "fuel_capacity": "fuel_capacity_kg"},
     "gearbox_inertia": "gearbox_inertia_kg_m2",
+    "n_rotors": "n_rotors",
+    "spins": "spin_{}",
+    "direct_drive": "direct_drive",
+    "max_speed_ratio": "max_rotor_speed_ratio",
+    "min_speed_ratio": "min_rotor_speed_ratio",
+    "speed_loop_bandwidth": "speed_loop_bandwidth_rad_s",
 }
+ROTOR_TUPLES = ("spins",)  # per-rotor tuple fields: "{}" takes the 1-based rotor number
 AXES = ("x", "y", "z")
 MAP_POINTS = 41  # grid points per axis of the efficiency map
 MAP_SPEED_RANGE = (0.05, 1.25)  # of the base speed: the map falls off above ~1.1x (|v|^3 loss)
@@ -64,7 +71,7 @@ MAP_SPEED_RANGE = (0.05, 1.25)  # of the base speed: the map falls off above ~1.
 
 def spec_params(s: VehicleSpec) -> dict[str, float]:
     """The spec's numbers (SI, unit in the key), plus the derived rotor speed and gear ratio."""
-    out: dict[str, float] = {"n_rotors": 4}
+    out: dict[str, float] = {}
     for f in dataclasses.fields(s):
         value = getattr(s, f.name)
         if isinstance(value, str) or value is None:
@@ -73,7 +80,8 @@ def spec_params(s: VehicleSpec) -> dict[str, float]:
         if isinstance(key, dict):
             out |= {key[g.name]: _number(getattr(value, g.name)) for g in dataclasses.fields(value)}
         elif isinstance(value, tuple):
-            out |= {key.format(a): float(v) for a, v in zip(AXES, value)}
+            names = range(1, len(value) + 1) if f.name in ROTOR_TUPLES else AXES
+            out |= {key.format(a): float(v) for a, v in zip(names, value)}
         else:
             out[key] = _number(value)
     out["rotor_speed_rad_s"] = float(s.omega_nominal)
@@ -82,7 +90,7 @@ def spec_params(s: VehicleSpec) -> dict[str, float]:
 
 
 def _number(value):
-    return value if isinstance(value, int) else float(value)
+    return value if isinstance(value, int) else float(value)  # bool is an int: kept as 0/1
 
 
 def manifest_entries(s: VehicleSpec, power) -> dict:

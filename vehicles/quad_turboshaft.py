@@ -37,6 +37,7 @@ SPEC = replace(
     #   and [P] V.C: the turboshaft quad cruises faster than the electric one
     climb_speed=60 * KT,  # EST: as the electric quad, near the minimum-power speed
     powertrain="turboshaft",
+    drivetrain="central_gearbox",  # [P] Fig. 9: engines -> central gearbox -> cross-shafts -> rotor gearboxes
     motors=None,
     battery_energy=None,
     engines=EngineSpec(

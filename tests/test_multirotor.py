@@ -1,0 +1,127 @@
+"""The hexa- and octocopters (paper II.B): trims and stable LQI poles of every configuration,
+the rotor-out strategies each layout needs, motors sized for the rotor-out hover, the
+variable-RPM speed response, and the octocopter flying on with a motor lost in hover. The
+nominal missions and the other layouts' motor-out hovers are under -m slow."""
+import numpy as np
+import pytest
+
+from sim_jax.faults import Component, Effect, FaultEvent, fault_set, parse_fault_spec
+from sim_jax.transmission import groups, independent, link_intact
+from sim_jax.vehicle import lost_rotors
+from vehicles import build, registry, rotor_response
+from vehicles.configurations import opposite
+
+NEW = ("hexa_vp", "hexa_vrpm", "hexa_vrpm_ppnnpn", "octo_vrpm")
+
+
+@pytest.mark.parametrize("name", NEW)
+def test_every_configuration_is_trimmed_and_stable(name):
+    s = registry.spec(name)
+    ds = build.designs(s)
+    assert [d.lost for d in ds] == [None, *range(s.n_rotors)]
+    for d in ds:
+        if d.strategy == "untrimmable":  # flies the intact gains with the rotor off, and says so
+            assert d.gains is ds[0].gains and d.off == (d.lost,)
+            continue
+        for tp, poles in zip(d.points, d.poles):
+            assert tp.force_residual < 1e-9 and tp.moment_residual < 1e-9, (d.label, tp.speed)
+            assert poles.real.max() < -1e-3, (d.label, tp.speed)
+            assert np.all(tp.rotor_torque[list(d.off)] == 0.0)
+            lo, hi = build.command_range(s)
+            cmd = build.mixer(s) @ tp.controls
+            on = np.setdiff1d(np.arange(s.n_rotors), d.off)
+            assert np.all((cmd[on] >= lo) & (cmd[on] <= hi)), (d.label, tp.speed)
+
+
+def test_rotor_out_strategies_follow_the_layout():
+    """Small-drone analyses (Du, Quan, Cai; McKay, Niemiec, Gandhi): the classical PNPNPN
+    hexacopter cannot keep every axis after a rotor failure, the PPNNPN layout can for some
+    rotors; an octocopter flies on seven rotors with every axis controlled."""
+    strategies = {n: [d.strategy for d in build.designs(registry.spec(n))[1:]] for n in NEW}
+    assert set(strategies["hexa_vrpm"]) == {"yaw given up"}
+    assert "yaw given up" in strategies["hexa_vrpm_ppnnpn"]
+    assert {"rotor out", "opposite off"} & set(strategies["hexa_vrpm_ppnnpn"])
+    assert set(strategies["octo_vrpm"]) == {"rotor out"}
+    for d in build.designs(registry.spec("hexa_vrpm"))[1:]:
+        assert d.off == (d.lost, opposite(d.lost, 6))  # the opposite rotor is switched off too
+
+
+@pytest.mark.parametrize("name", NEW)
+def test_motors_cover_the_rotor_out_hover(name):
+    """Every motor's continuous rating covers its rotor in the hover trims of every accepted
+    rotor-out configuration (vehicles/hexa_vp.py, vehicles/vrpm.py); peak is 2x continuous for
+    variable RPM (Barnes et al.)."""
+    s = registry.spec(name)
+    ds = build.designs(s)
+    worst = max(float(d.points[0].rotor_torque.max()) for d in ds if d.strategy != "untrimmable")
+    gear = build.gear_ratio(s)
+    continuous = s.motors.mcp / s.motors.rated_speed * gear * s.eta_gear
+    assert worst <= continuous
+    assert worst >= 0.8 * continuous  # sized for it, not oversized
+    if s.thrust_control == "rpm":
+        assert s.motors.irp == pytest.approx(2.0 * s.motors.mcp)
+        mean_hover = float(np.mean(ds[0].points[0].rotor_torque))
+        assert s.motors.mcp == pytest.approx(1.75 * mean_hover * s.motors.rated_speed, rel=0.01)
+
+
+@pytest.mark.parametrize("name", ("hexa_vrpm", "octo_vrpm"))
+def test_vrpm_rotor_speed_step(name):
+    """10-90 % rise of a 2 % speed step in hover at dt 0.05: faster than NASA's 0.4-0.8 s and
+    within RPI's motor time constant of 0.122 s (first-order equivalent t_r / 2.2), settled."""
+    s = registry.spec(name)
+    t, y = rotor_response.speed_step(s, step=0.02, dt=0.05, t_end=4.0)
+    y0 = float(build.trim_schedule(s)[0].mech.omega[0])
+    final = y0 + 0.02 * s.omega_nominal
+    tr = rotor_response.rise_time(t, y, y0, final)
+    assert 0.1 < tr < 0.3
+    assert tr / 2.2 <= 0.122
+    assert (y.max() - final) / (final - y0) < 0.15
+    assert abs(y[-1] - final) / (final - y0) < 0.01
+
+
+def test_lost_rotors_follow_the_drivetrain():
+    """A motor lost on a cross-shafted quad leaves every rotor powered; on a vehicle with one
+    motor per rotor it loses that rotor, once the monitor has detected it."""
+    quad = build.drivetrain_config(registry.spec("quad_electric"))
+    hexa = independent(6)
+    motor = fault_set([FaultEvent(Component.MOTOR, 1, Effect.NO_TORQUE, 10.0)], 3)
+    shaft = fault_set([parse_fault_spec("rshaft3.shaft_break@10")], 3)
+    assert not np.any(lost_rotors(quad, motor, 11.0))
+    assert list(np.flatnonzero(lost_rotors(quad, shaft, 11.0))) == [2]
+    assert not np.any(lost_rotors(hexa, motor, 10.05))  # before the 0.1 s latency
+    assert list(np.flatnonzero(lost_rotors(hexa, motor, 10.2))) == [1]
+    reach = np.asarray(groups(hexa, link_intact(hexa, shaft, 11.0)))
+    assert reach[2, 8] == 0 and reach[1, 7] == 1 and reach[1, 2] == 0  # pairs apart, shaft 3 broken
+
+
+@pytest.fixture(scope="module")
+def octo_hover():
+    from det.runner import JaxSimulator
+
+    return JaxSimulator("octo_vrpm", "hover:60", batch_size=8, devices=1)
+
+
+def test_octocopter_flies_on_after_a_motor_loss_in_hover(octo_hover):
+    df = octo_hover.record([octo_hover.initial_state()], [fault_set([parse_fault_spec("motor1.no_torque@10")], 3)])[0]
+    h0 = df["altitude"].iloc[0]
+    assert df["t"].iloc[-1] > 59.0  # no crash, no upset
+    assert (df["altitude"] - h0).abs().max() < 5.0
+    assert np.degrees(df[["phi", "theta"]].abs().to_numpy().max()) < 15.0
+    assert df["rotor_speed_1"].iloc[-1] < 0.3 * df["rotor_speed_1"].iloc[0]  # rotor 1 has spun down
+    assert abs(df["motor_torque_1"].iloc[-1]) < 1e-6
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ("hexa_vp", "hexa_vrpm", "octo_vrpm"))
+def test_nominal_leg2_follows_the_profile(name):
+    from det.runner import JaxSimulator
+
+    s = registry.spec(name)
+    df = JaxSimulator(name, "ndarc:leg2", batch_size=8, devices=1, dt=0.05).nominal
+    assert df["phase"].iloc[-1] == "landed"
+    assert abs(df["x"].iloc[-1] - s.leg_length) < 2.0
+    climb = df[df["phase"] == "climb"]["climb_rate"]
+    assert abs(climb.median() - s.climb_rate) < 0.1 * s.climb_rate
+    torque = df[[f"motor_torque_{i}" for i in range(1, s.n_rotors + 1)]].to_numpy()
+    continuous = s.motors.mcp / s.motors.rated_speed
+    assert torque.max() <= 2.0 * continuous

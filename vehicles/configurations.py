@@ -1,0 +1,188 @@
+"""Rotor-out configurations of a multicopter and the LQI gain set designed for each.
+
+Configuration 0 is the intact vehicle. A vehicle with one motor per rotor (hexa- and
+octocopters) also gets configuration 1 + i, "rotor i lost", designed the same way as the intact
+one: trimmed at every scheduled speed with rotor i stopped, linearised, and an LQI computed on
+the rotors still turning. Where the layout cannot be trimmed that way, the literature's remedies
+are tried in order (McKay, Niemiec, Gandhi 2018; Du, Quan, Cai 2015; Mueller, D'Andrea 2014):
+
+1. ``rotor out``: the other rotors carry the vehicle, every axis controlled;
+2. ``opposite off``: the opposite rotor is switched off as well, every axis controlled;
+3. ``yaw given up``: the opposite rotor off, the yaw equation dropped from the trim and the
+   heading and yaw rate from the design model (the vehicle may turn slowly about its thrust);
+4. ``untrimmable``: none of these trims with every command in range: the intact gains fly on.
+
+A strategy is accepted when its trim converges at every scheduled speed with every running rotor's
+command in range and its torque within its drive's limit (IRP, or the peak torque), the rotors
+still running command heave, roll, pitch (and yaw) independently (authority()), and its closed
+loop is stable at every one. The mitigation of each
+configuration (divert, or land now once yaw is lost) joins the fault's own in the vehicle step.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import numpy as np
+
+from sim_jax import guidance
+from sim_jax.lqi import closed_loop_poles, lqi_gain
+from sim_jax.trim import YAW_RESIDUAL, TrimPoint, TrimSetup, guess_from, trim_level
+
+# LQI weights by Bryson's rule: largest acceptable deviation of each regulated quantity.
+MAX_DEV_STATE = (1.0, 1.0, 0.5, 0.3, 0.3, 0.3, 0.1, 0.1, 0.1, 3.0)  # u v w [m/s] p q r [rad/s] phi theta psi [rad] y [m]
+MAX_DEV_INTEG = (5.0, 2.0, 10.0, 1.0)  # integral of: speed error [m], climb error [m], y [m s], psi [rad s]
+MAX_CONTROL = (0.02, 0.01, 0.01, 0.02)  # quadrotor mixer: collective, longitudinal, lateral, pedal [rad]
+MAX_ROTOR_COMMAND = {"collective": 0.02, "rpm": 0.03}  # per-rotor: collective [rad], speed over nominal [-]
+TRIM_TOLERANCE = 1e-6  # accepted force and moment residual of a trim [-]
+MIN_AUTHORITY = 0.005  # smallest accepted authority() [-]: below it the LQI needs gains >200x larger on the weak combination
+PSI, R_RATE = 8, 5  # indices of heading and yaw rate in the regulated state
+
+MITIGATION = {"nominal": guidance.CONTINUE, "rotor out": guidance.DIVERT, "opposite off": guidance.DIVERT,
+              "yaw given up": guidance.LAND_NOW, "untrimmable": guidance.LAND_NOW}
+
+
+@dataclass(frozen=True)
+class Design:
+    """One configuration's gain schedule."""
+
+    lost: int | None  # 0-based rotor lost (None: intact)
+    strategy: str  # key of MITIGATION
+    off: tuple[int, ...]  # rotors without thrust: the lost one, and the opposite one if switched off
+    points: tuple[TrimPoint, ...]  # trim at each scheduled speed
+    gains: tuple[np.ndarray, ...]  # (n_u, n_x + 4) at each scheduled speed
+    poles: tuple[np.ndarray, ...]  # closed-loop poles of the design model at each speed [1/s]
+
+    @property
+    def label(self) -> str:
+        return "intact" if self.lost is None else f"rotor {self.lost + 1} lost: {self.strategy}"
+
+
+def opposite(i: int, n: int) -> int:
+    """0-based index of the rotor across the hub from rotor i."""
+    return (i + n // 2) % n
+
+
+def _setup(base: TrimSetup, n_r: int, off: tuple[int, ...], yaw: bool, u_nominal: np.ndarray) -> TrimSetup:
+    on = np.ones(n_r)
+    on[list(off)] = 0.0
+    per_rotor = np.shape(base.mixer)[1] == n_r
+    free = on.copy() if per_rotor else np.ones(np.shape(base.mixer)[1])
+    held = np.zeros(n_r) if base.rpm is not None else u_nominal  # a stopped rpm rotor is commanded 0
+    weight = np.ones(6 + 2 * n_r)
+    if not yaw:
+        weight[YAW_RESIDUAL] = 0.0
+    return base._replace(free=free, u_fixed=held * (1.0 - free), on=on, weight=weight)
+
+
+def _in_range(tp: TrimPoint, st: TrimSetup, cmd_range: tuple[float, float], torque_limit) -> bool:
+    """The trim converged, every running rotor's command is in range and no rotor asks more
+    torque than its drive can give (torque_limit(rotor speed) [N m] at the rotor)."""
+    cmd = np.asarray(st.mixer) @ tp.controls
+    running = np.asarray(st.on) > 0
+    ok_cmd = np.all((cmd[running] >= cmd_range[0]) & (cmd[running] <= cmd_range[1]))
+    speed = np.asarray(tp.mech.omega)[: len(running)]
+    ok_torque = np.all(tp.rotor_torque <= torque_limit(speed))
+    return bool(ok_cmd and ok_torque and tp.force_residual < TRIM_TOLERANCE and tp.moment_residual < TRIM_TOLERANCE)
+
+
+def _weights(n_x: int, n_u: int, per_rotor: bool, control: str) -> tuple[np.ndarray, np.ndarray]:
+    q = np.concatenate([1.0 / np.square(MAX_DEV_STATE), np.zeros(n_x - len(MAX_DEV_STATE)),
+                        1.0 / np.square(MAX_DEV_INTEG)])
+    r = np.full(n_u, 1.0 / MAX_ROTOR_COMMAND[control] ** 2) if per_rotor else 1.0 / np.square(MAX_CONTROL)
+    return q, r
+
+
+def authority(tp: TrimPoint, st: TrimSetup, yaw: bool) -> float:
+    """How independently the running rotors move heave, roll, pitch (and yaw) [-]: the smallest
+    over the largest singular value of their effectiveness on those accelerations, each row
+    scaled to unit norm (0: some combination cannot be commanded, e.g. roll and yaw tied)."""
+    rows = [2, 3, 4, 5] if yaw else [2, 3, 4]
+    running = np.flatnonzero(np.asarray(st.on) > 0)
+    if st.rpm is None:
+        e = tp.b[np.ix_(rows, np.flatnonzero(np.asarray(st.free) > 0))]
+    else:  # rotor speeds are states: their columns of A
+        base = tp.a.shape[0] - 2 * len(st.on)
+        e = tp.a[np.ix_(rows, base + running)]
+    e = e / np.linalg.norm(e, axis=1, keepdims=True)
+    sv = np.linalg.svd(e, compute_uv=False)
+    return float(sv[-1] / sv[0])
+
+
+def _design_gain(tp: TrimPoint, st: TrimSetup, yaw: bool, control: str) -> tuple[np.ndarray, np.ndarray]:
+    """LQI gain (n_u, n_x + 4) on the states and controls that still act, embedded with zeros for
+    the rest, and the closed-loop poles of that design model."""
+    n_x, n_u = tp.a.shape[0], tp.b.shape[1]
+    n_r = len(st.on)
+    per_rotor = n_u == n_r
+    keep_x = np.ones(n_x, bool)
+    if st.rpm is not None:  # a stopped rotor's speed and integrator are not controlled
+        base = n_x - 2 * n_r
+        for i in np.flatnonzero(np.asarray(st.on) == 0):
+            keep_x[[base + i, base + n_r + i]] = False
+    keep_y = np.ones(4, bool)
+    if not yaw:
+        keep_x[[PSI, R_RATE]] = False
+        keep_y[3] = False
+    keep_u = np.asarray(st.free) > 0
+    q, r = _weights(n_x, n_u, per_rotor, control)
+    a, b, c = tp.a[np.ix_(keep_x, keep_x)], tp.b[np.ix_(keep_x, keep_u)], tp.c[np.ix_(keep_y, keep_x)]
+    qz = np.concatenate([q[:n_x][keep_x], q[n_x:][keep_y]])
+    k = lqi_gain(a, b, c, qz, r[keep_u])
+    full = np.zeros((n_u, n_x + 4))
+    full[np.ix_(keep_u, np.concatenate([keep_x, keep_y]))] = k
+    return full, closed_loop_poles(a, b, c, k)
+
+
+def _attempt(ctx, lost: int | None, strategy: str, off: tuple[int, ...], yaw: bool, nominal) -> Design | None:
+    """The design of one strategy, or None where a trim or its closed loop fails."""
+    cfg, pp, base, rho, speeds, cmd_range, control, torque_limit = ctx
+    n_r = len(base.on)
+    points, gains, poles = [], [], []
+    for j, v in enumerate(speeds):
+        ref = nominal[j] if nominal is not None else None
+        st = _setup(base, n_r, off, yaw, ref.controls if ref is not None else np.zeros(np.shape(base.mixer)[1]))
+        # continuation: from this configuration's trim at the previous speed, the first one
+        # from the intact hover trim with the stopped rotors' speeds zeroed
+        if points:
+            guess = guess_from(points[-1])
+        elif ref is not None:
+            guess = guess_from(ref)
+            if st.rpm is not None:
+                guess[: len(st.free)] *= np.asarray(st.free)
+        else:
+            guess = None
+        tp = trim_level(cfg, pp, st, rho, v, guess)
+        if not _in_range(tp, st, cmd_range, torque_limit) or authority(tp, st, yaw) < MIN_AUTHORITY:
+            return None
+        try:
+            k, pl = _design_gain(tp, st, yaw, control)
+        except (np.linalg.LinAlgError, ValueError):
+            return None
+        if not np.all(pl.real < 0.0):
+            return None
+        points.append(tp)
+        gains.append(k)
+        poles.append(pl)
+    return Design(lost, strategy, off, tuple(points), tuple(gains), tuple(poles))
+
+
+def design_all(cfg, pp, base: TrimSetup, rho: float, speeds: tuple[float, ...], cmd_range: tuple[float, float],
+               control: str, rotor_out: bool, torque_limit) -> tuple[Design, ...]:
+    """The intact design and, with ``rotor_out``, one per lost rotor (module docstring).
+    torque_limit(rotor speed (n,) [rad/s]) -> (n,) most torque the drives give at the rotors [N m]."""
+    ctx = (cfg, pp, base, rho, speeds, cmd_range, control, torque_limit)
+    intact = _attempt(ctx, None, "nominal", (), True, None)
+    if intact is None:
+        raise ValueError("the intact vehicle cannot be trimmed and stabilised at every scheduled speed")
+    out = [intact]
+    n_r = len(base.on)
+    for i in range(n_r if rotor_out else 0):
+        pair = (i, opposite(i, n_r))
+        tries = (("rotor out", (i,), True), ("opposite off", pair, True), ("yaw given up", pair, False))
+        found = None
+        for strategy, off, yaw in tries:
+            found = _attempt(ctx, i, strategy, off, yaw, intact.points)
+            if found is not None:
+                break
+        out.append(found or Design(i, "untrimmable", (i,), intact.points, intact.gains, intact.poles))
+    return tuple(out)
+
