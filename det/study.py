@@ -19,6 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from det.classify import Thresholds
+from fault_catalog.errors import InputError
+from fault_catalog.textfile import read_text
 
 
 class StudyError(ValueError):
@@ -91,8 +93,8 @@ class Study:
     def error(self, key: str, what: str) -> StudyError:
         """A StudyError for ``key`` (dotted, e.g. ``branching.phase_intervals.cruise``)."""
         try:
-            line = key_line(self.path.read_text(encoding="utf-8"), key)
-        except OSError:
+            line = key_line(read_text(self.path), key)
+        except InputError:
             line = None
         return StudyError(self.path, line, key, what)
 
@@ -358,9 +360,9 @@ def load_study(path: Path | str) -> Study:
     """Read, parse and validate a study file."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise StudyError(path, None, "file", f"cannot read: {e.strerror}") from None
+        text = read_text(path)
+    except InputError as e:
+        raise StudyError(path, e.line or None, "file", e.message) from None
     return parse_study(text, path)
 
 

@@ -7,11 +7,13 @@ jump to the cell. Empty cells are ``""``; helpers turn them into typed values or
 from __future__ import annotations
 
 import csv
+import io
 import math
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from fault_catalog.errors import InputError
+from fault_catalog.textfile import read_text
 
 
 class Row:
@@ -66,11 +68,7 @@ def read_rows(
     """Rows of a CSV file whose header must hold ``columns`` (any order; extra columns are
     an error so that a typo in a header is not silently ignored)."""
     name = str(path)
-    try:
-        handle = open(path, newline="", encoding="utf-8-sig")
-    except OSError as err:
-        raise InputError(name, 0, "", f"cannot open: {err.strerror}") from None
-    with handle:
+    with io.StringIO(read_text(path), newline="") as handle:
         reader = csv.reader(handle)
         try:
             header = [h.strip() for h in next(reader)]

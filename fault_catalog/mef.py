@@ -20,6 +20,7 @@ from xml.parsers import expat
 
 from fault_catalog.atomic import atomic_text
 from fault_catalog.errors import InputError
+from fault_catalog.textfile import read_text
 from fault_catalog.tree import BasicEvent, FaultTree, Gate, Origin, build_tree
 
 _FORMULAS = {
@@ -50,11 +51,9 @@ class _Doc:
 
         parser.StartElementHandler = start
         parser.EndElementHandler = builder.end
+        text = read_text(path)
         try:
-            with open(path, "rb") as f:
-                parser.ParseFile(f)
-        except OSError as err:
-            raise InputError(self.file, 0, "", f"cannot open: {err.strerror}") from None
+            parser.Parse(text, True)  # str: expat reads it as the UTF-8 it was decoded from
         except expat.ExpatError as err:
             raise InputError(
                 self.file, err.lineno, "", f"malformed XML: {expat.ErrorString(err.code)}"

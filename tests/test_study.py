@@ -124,7 +124,7 @@ def test_malformed_files_name_file_line_and_key(tmp_path, text, key, line, words
 
 
 def test_unreadable_file_is_a_study_error(tmp_path):
-    with pytest.raises(StudyError, match="cannot read"):
+    with pytest.raises(StudyError, match="cannot open"):
         load_study(tmp_path / "nope.toml")
 
 
