@@ -46,7 +46,9 @@ class Row:
             value = float(raw)
         except ValueError:
             raise self.error(column, f"{raw!r} is not a number") from None
-        if math.isnan(value) or (lo is not None and value < lo) or (hi is not None and value > hi):
+        if not math.isfinite(value):
+            raise self.error(column, f"{raw!r} is not a finite number")
+        if (lo is not None and value < lo) or (hi is not None and value > hi):
             rng = f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
             raise self.error(column, f"{raw!r} is outside {rng}")
         return value

@@ -105,6 +105,44 @@ def _effect(row: Row, kind: Component) -> Effect:
     return effect
 
 
+# What the magnitude of each effect means and the values that make sense (sim_jax.faults,
+# DEFAULT_MAGNITUDE's comment): (low, high, low open, high open, meaning); None: no bound.
+_MAGNITUDE: dict[Effect, tuple[float | None, float | None, bool, bool, str]] = {
+    Effect.LOW_TORQUE: (0.0, 1.0, True, True, "remaining torque capacity fraction"),
+    Effect.TORQUE_RIPPLE: (0.0, None, True, False, "ripple amplitude / rated torque"),
+    Effect.HIGH_TORQUE: (None, None, False, False, "torque offset / rated torque"),
+    Effect.SHORT_CIRCUIT_1: (0.0, None, True, False, "transient amplitude / rated torque"),
+    Effect.SHORT_CIRCUIT_2: (0.0, None, True, False, "oscillation amplitude / rated torque"),
+    Effect.SHORT_CIRCUIT_3: (0.0, None, True, False, "oscillation amplitude / rated torque"),
+    Effect.BEARING_SPALL: (0.0, 1.0, True, False, "remaining efficiency fraction"),
+    Effect.GEAR_SURFACE: (0.0, 1.0, True, False, "remaining efficiency fraction"),
+    Effect.CLUTCH_DEGRADE: (0.0, 1.0, True, False, "remaining efficiency fraction"),
+    Effect.GEAR_TOOTH_FRACTURE: (0.0, 1.0, True, False, "remaining efficiency fraction"),
+    Effect.CELL_FAILURE: (0.0, 1.0, True, True, "remaining capacity fraction"),
+    Effect.COOLING_FAILURE: (0.0, 1.0, True, False, "fraction of the heat rejection lost"),
+}
+
+
+def _magnitude(row: Row, effect: Effect) -> float:
+    """The row's magnitude (empty: the effect's default), within its effect's range."""
+    name = effect.name.lower()
+    if effect not in _MAGNITUDE:
+        if row.text("magnitude", required=False):
+            raise row.error("magnitude", f"{name} takes no magnitude: leave the cell empty")
+        return DEFAULT_MAGNITUDE.get(effect, 1.0)
+    value = row.number("magnitude", default=DEFAULT_MAGNITUDE.get(effect, 1.0))
+    lo, hi, lo_open, hi_open, meaning = _MAGNITUDE[effect]
+    below = lo is not None and (value < lo or (lo_open and value == lo))
+    above = hi is not None and (value > hi or (hi_open and value == hi))
+    if below or above:
+        rng = (
+            f"{'(' if lo_open or lo is None else '['}{'-inf' if lo is None else f'{lo:g}'}, "
+            f"{'inf' if hi is None else f'{hi:g}'}{')' if hi_open or hi is None else ']'}"
+        )
+        raise row.error("magnitude", f"{value:g} is outside {rng} for {name} (the {meaning})")
+    return value
+
+
 def _phases(row: Row) -> frozenset[str] | None:
     raw = row.text("mission_phase").lower()
     if raw == "all":
@@ -135,7 +173,7 @@ def _record(row: Row, inv: dict[Component, int]) -> dict:
     rec["t_op_h"] = row.number("t_op_h", lo=0.0)
     slots = _slots(row, inv)
     effect = _effect(row, slots[0][0])
-    rec["magnitude"] = row.number("magnitude", lo=0.0, default=DEFAULT_MAGNITUDE.get(effect, 1.0))
+    rec["magnitude"] = _magnitude(row, effect)
     rec["duration_s"] = row.number("duration_s", lo=0.0, default=math.inf)
     if effect == Effect.FLAMEOUT and math.isinf(rec["duration_s"]):
         raise row.error("duration_s", "flameout is recoverable: give its duration")

@@ -111,6 +111,27 @@ FMECA_CASES = [  # (rows, line, column, words)
     (row(mission_phase="orbit"), 2, "mission_phase", "unknown phase"),
     (row(failure_mode_id=""), 2, "failure_mode_id", "is empty"),
     (row(t_op_h="x"), 2, "t_op_h", "not a number"),
+    (row(lambda_item_per_h="inf"), 2, "lambda_item_per_h", "'inf' is not a finite number"),
+    (row(t_op_h="nan"), 2, "t_op_h", "'nan' is not a finite number"),
+    (row(sim_effect="low_torque", magnitude="7"), 2, "magnitude", "outside (0, 1) for low_torque"),
+    (row(sim_effect="low_torque", magnitude="1"), 2, "magnitude", "outside (0, 1)"),
+    (row(sim_effect="low_torque", magnitude="0"), 2, "magnitude", "outside (0, 1)"),
+    (row(sim_effect="torque_ripple", magnitude="0"), 2, "magnitude", "outside (0, inf)"),
+    (row(sim_effect="short_circuit_1", magnitude="-1"), 2, "magnitude", "outside (0, inf)"),
+    (row(sim_effect="high_torque", magnitude="inf"), 2, "magnitude", "not a finite number"),
+    (row(sim_effect="no_torque", magnitude="0.5"), 2, "magnitude", "takes no magnitude"),
+    (
+        row(component="battery", sim_effect="cell_failure", magnitude="1"),
+        2,
+        "magnitude",
+        "outside (0, 1) for cell_failure (the remaining capacity fraction)",
+    ),
+    (
+        row(component="gearbox1", sim_effect="gear_surface", magnitude="1.2"),
+        2,
+        "magnitude",
+        "outside (0, 1] for gear_surface (the remaining efficiency fraction)",
+    ),
     (
         row(item_id="A", alpha="0.5")
         + row(item_id="A", failure_mode_id="M2", alpha="0.5", lambda_item_per_h="2e-4"),
@@ -288,3 +309,12 @@ def test_cli_json_and_parquet(tmp_path, capsys):
     assert "criticality" in capsys.readouterr().out
     assert main(["catalog", str(fmeca), "--fta", str(gates)]) == 2
     assert not math.isnan(res["probability"])
+
+
+@pytest.mark.parametrize(
+    "effect,component,magnitude",
+    [("gear_surface", "gearbox1", "1"), ("high_torque", "motor1", "-0.3"), ("low_torque", "motor1", "0.99")],
+)
+def test_magnitudes_at_the_edge_of_their_range_are_accepted(tmp_path, effect, component, magnitude):
+    path = write(tmp_path / "f.csv", HEADER + row(sim_effect=effect, component=component, magnitude=magnitude))
+    assert load_catalog(path, "quad_electric").modes[0].magnitude == float(magnitude)
