@@ -166,6 +166,7 @@ def build_tree(
                 raise g.origin.error(
                     g.origin.inputs_column, f"gate {g.gate_id!r}: input {i!r} is not defined"
                 )
+    _check_acyclic(gate_map)
     tree = FaultTree(
         _choose_top(gate_map, top, tops or []),
         gate_map,
@@ -173,8 +174,15 @@ def build_tree(
         {h: s for h, (s, _) in house.items()},
         mission_time_h,
     )
-    _check_acyclic(tree)
     return _reachable(tree)
+
+
+def _gate_graph(gates: dict[str, Gate]) -> nx.DiGraph:
+    """Edges from each gate to the gates among its inputs."""
+    g = nx.DiGraph()
+    g.add_nodes_from(gates)
+    g.add_edges_from((gid, i) for gid, gate in gates.items() for i in gate.inputs if i in gates)
+    return g
 
 
 def _choose_top(gates: dict[str, Gate], top: str | None, tops: list[str]) -> str:
@@ -189,9 +197,7 @@ def _choose_top(gates: dict[str, Gate], top: str | None, tops: list[str]) -> str
     if len(tops) > 1:
         o = gates[tops[1]].origin
         raise o.error("is_top", f"more than one top gate ({', '.join(tops)}): pick one with --top")
-    g = nx.DiGraph()
-    g.add_nodes_from(gates)
-    g.add_edges_from((gid, i) for gid, gate in gates.items() for i in gate.inputs if i in gates)
+    g = _gate_graph(gates)
     roots = [n for n in g if g.in_degree(n) == 0]
     if len(roots) != 1:
         o = next(iter(gates.values())).origin
@@ -205,15 +211,19 @@ def _choose_top(gates: dict[str, Gate], top: str | None, tops: list[str]) -> str
     return roots[0]
 
 
-def _check_acyclic(tree: FaultTree) -> None:
+def _check_acyclic(gates: dict[str, Gate]) -> None:
+    """Refuse a gate that depends on itself, naming the cycle at the first gate defined on it
+    (checked before the top is chosen: a cycle would otherwise leave no root gate)."""
+    g = _gate_graph(gates)
     try:
-        cycle = nx.find_cycle(tree.graph())
+        cycle = [u for u, _ in nx.find_cycle(g)]
     except nx.NetworkXNoCycle:
         return
-    path = " -> ".join([u for u, _ in cycle] + [cycle[0][0]])
-    raise tree.gates[cycle[0][0]].origin.error(
-        tree.gates[cycle[0][0]].origin.inputs_column, f"cycle in the fault tree: {path}"
-    )
+    order = list(gates)
+    k = min(range(len(cycle)), key=lambda j: order.index(cycle[j]))
+    cycle = cycle[k:] + cycle[:k]
+    first = gates[cycle[0]].origin
+    raise first.error(first.inputs_column, f"cycle through {' -> '.join(cycle + cycle[:1])}")
 
 
 def _reachable(tree: FaultTree) -> FaultTree:

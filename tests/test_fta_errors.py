@@ -16,7 +16,20 @@ OK_E = HEAD_E + "a,,fixed,0.1,,,x\nb,,fixed,0.2,,,x\n"
 CSV_CASES = [  # (gates, events, line, column, words in the message)
     (HEAD_G + "top,,AND,,a;b,true\ntop,,OR,,a,\n", OK_E, 3, "", "defined twice"),
     (HEAD_G + "top,,AND,,a;zz,true\n", OK_E, 2, "inputs", "'zz' is not defined"),
-    (HEAD_G + "top,,AND,,a;g,true\ng,,OR,,top;b,\n", OK_E, 2, "inputs", "cycle"),
+    (
+        HEAD_G + "top,,AND,,a;g,true\ng,,OR,,h;b,\nh,,OR,,g,\n",
+        OK_E,
+        3,
+        "inputs",
+        "cycle through g -> h -> g",
+    ),
+    (
+        HEAD_G + "top,,AND,,a;g,\ng,,OR,,top;b,\n",
+        OK_E,
+        2,
+        "inputs",
+        "cycle through top -> g -> top",
+    ),
     (HEAD_G + "top,,ATLEAST,3,a;b,true\n", OK_E, 2, "k", "not within 1..2"),
     (HEAD_G + "top,,ATLEAST,,a;b,true\n", OK_E, 2, "k", "is empty"),
     (HEAD_G + "top,,AND,2,a;b,true\n", OK_E, 2, "k", "only for ATLEAST"),
@@ -145,6 +158,28 @@ MEF_CASES = [  # (xml, line, column, words)
         "not defined",
     ),
     ("<model>\n</model>", 1, "model", "expected <opsa-mef>"),
+    (
+        '<?xml version="1.0"?>\n<opsa-mef>\n<define-fault-tree name="x">\n'
+        '<define-gate name="G1">\n<and>\n<gate name="G2"/>\n<basic-event name="a"/>\n</and>\n'
+        '</define-gate>\n<define-gate name="G2">\n<or>\n<gate name="G1"/>\n</or>\n'
+        '</define-gate>\n</define-fault-tree>\n'
+        '<define-basic-event name="a"><float value="0.1"/></define-basic-event>\n</opsa-mef>',
+        5,
+        "and",
+        "cycle through G1 -> G2 -> G1",
+    ),
+    (  # far beyond expat's first buffer: the line is still the element's own
+        "<opsa-mef>\n<define-gate name=\"t\">\n<or><basic-event name=\"e0\"/></or>\n</define-gate>\n"
+        + "".join(
+            f'<define-basic-event name="e{i}">\n<float value="0.1"/>\n</define-basic-event>\n'
+            for i in range(3000)
+        )
+        + '<define-basic-event name="bad">\n<float value="1.5"/>\n</define-basic-event>\n'
+        "</opsa-mef>",
+        4 + 3 * 3000 + 2,
+        "value",
+        "not in [0, 1]",
+    ),
 ]
 
 
