@@ -79,6 +79,8 @@ class TreeBDD:
         if needed > sys.getrecursionlimit():
             sys.setrecursionlimit(needed)
         self.top = self._compile()
+        self._order: list[Function] | None = None
+        self._memo: tuple[tuple[float, ...], dict[Function, float]] | None = None
 
     def _compile(self) -> Function:
         tree, bdd = self.tree, self.bdd
@@ -100,46 +102,58 @@ class TreeBDD:
 
     def level(self, u: Function) -> int:
         """Level of u's top variable; the terminals sit below every variable."""
-        return len(self.events) if u.var is None else self.bdd.level_of_var(u.var)
+        return len(self.events) if u.var is None else u.level
+
+    def _nodes(self) -> list[Function]:
+        """The regular nodes under the top, top level first (children after parents)."""
+        if self._order is None:
+            nodes, stack, seen = [], [regular(self.top)], set()
+            while stack:
+                r = stack.pop()
+                if r.var is None or r in seen:
+                    continue
+                seen.add(r)
+                nodes.append(r)
+                stack.extend((regular(r.low), regular(r.high)))
+            nodes.sort(key=lambda r: r.level)
+            self._order = nodes
+        return self._order
+
+    def _node_probabilities(self, p: dict[str, float]) -> dict[Function, float]:
+        """P(r) of every regular node, one bottom-up pass (cached for the last ``p``)."""
+        key = tuple(p[e] for e in self.events)
+        if self._memo is None or self._memo[0] != key:
+            prob: dict[Function, float] = {}
+            for r in reversed(self._nodes()):
+                q = p[r.var]
+                prob[r] = q * self._value(r.high, prob) + (1.0 - q) * self._value(r.low, prob)
+            self._memo = (key, prob)
+        return self._memo[1]
+
+    def _value(self, u: Function, prob: dict[Function, float]) -> float:
+        """P(u) from the regular nodes' probabilities (u may be negated or a terminal)."""
+        if u.var is None:
+            return 1.0 if u == self.bdd.true else 0.0
+        return 1.0 - prob[~u] if u.negated else prob[u]
 
     def probability(self, p: dict[str, float]) -> float:
         """Exact probability that the top event occurs, given independent event probabilities."""
-        return self._prob(self.top, p, {})
-
-    def _prob(self, u: Function, p: dict[str, float], memo: dict[Function, float]) -> float:
-        """P(u) by Shannon decomposition; ``memo`` holds regular nodes only."""
-        if u.var is None:
-            return 1.0 if u == self.bdd.true else 0.0
-        r = ~u if u.negated else u
-        v = memo.get(r)
-        if v is None:
-            q = p[r.var]
-            v = q * self._prob(r.high, p, memo) + (1.0 - q) * self._prob(r.low, p, memo)
-            memo[r] = v
-        return 1.0 - v if u.negated else v
+        return self._value(self.top, self._node_probabilities(p))
 
     def birnbaum(self, p: dict[str, float]) -> dict[str, float]:
         """dP(top)/dp_i for every basic event: P(top | i) - P(top | not i)."""
-        memo: dict[Function, float] = {}
         top = self.top
         out = {e: 0.0 for e in self.events}
         if top.var is None:
             return out
-        nodes, stack, seen = [], [regular(top)], set()
-        while stack:
-            r = stack.pop()
-            if r in seen or r.var is None:
-                continue
-            seen.add(r)
-            nodes.append(r)
-            stack.extend((regular(r.low), regular(r.high)))
-        nodes.sort(key=self.level)
-        coef = {n: 0.0 for n in nodes}  # dP(top) / dP(regular node)
+        prob = self._node_probabilities(p)
+        coef = dict.fromkeys(self._nodes(), 0.0)  # dP(top) / dP(regular node)
         coef[regular(top)] = -1.0 if top.negated else 1.0
-        for r in nodes:
-            c, q = coef[r], p[r.var]
-            out[r.var] += c * (self._prob(r.high, p, memo) - self._prob(r.low, p, memo))
-            for child, w in ((r.high, q), (r.low, 1.0 - q)):
+        for r, c in coef.items():  # top-down: a node's parents are all done before it
+            hi, lo = r.high, r.low
+            q = p[r.var]
+            out[r.var] += c * (self._value(hi, prob) - self._value(lo, prob))
+            for child, w in ((hi, q), (lo, 1.0 - q)):
                 if child.var is not None:
                     coef[regular(child)] += -c * w if child.negated else c * w
         return out

@@ -20,7 +20,7 @@ import pyarrow.parquet as pq
 from fault_catalog.atomic import atomic_write
 from fault_catalog.bdd import TreeBDD
 from fault_catalog.catalog import load_catalog
-from fault_catalog.cutsets import CutSet, MinimalCutSets, mcub, rare_event
+from fault_catalog.cutsets import CutSet, Search, bounded_search, mcub, rare_event
 from fault_catalog.errors import InputError
 from fault_catalog.fta_csv import load_fta_csv
 from fault_catalog.importance import importance
@@ -28,6 +28,11 @@ from fault_catalog.mef import load_mef
 from fault_catalog.tree import FaultTree
 
 SHOWN_CUT_SETS = 20
+# det fta's cut-set search is bounded by default (the probability never is: the BDD is exact)
+DEFAULT_MAX_ORDER = 6
+DEFAULT_TIME_BUDGET_S = 20.0
+DEFAULT_MAX_CUT_SETS = 1000
+MORE = "--max-order N (0: no limit), --time-budget S (0: none), --max-cut-sets N (0: all)"
 
 
 def add_parsers(subparsers) -> None:
@@ -57,8 +62,24 @@ def add_parsers(subparsers) -> None:
     fta.add_argument(
         "--max-order",
         type=int,
+        default=DEFAULT_MAX_ORDER,
         metavar="N",
-        help="only cut sets of at most N events (also bounds the work)",
+        help=f"search cut sets of at most N events (default {DEFAULT_MAX_ORDER}; 0: no limit)",
+    )
+    fta.add_argument(
+        "--time-budget",
+        type=float,
+        default=DEFAULT_TIME_BUDGET_S,
+        metavar="S",
+        help=f"stop the cut-set search after S seconds at the last finished order "
+        f"(default {DEFAULT_TIME_BUDGET_S:g}; 0: none); the probability is exact regardless",
+    )
+    fta.add_argument(
+        "--max-cut-sets",
+        type=int,
+        default=DEFAULT_MAX_CUT_SETS,
+        metavar="N",
+        help=f"list the N most probable cut sets (default {DEFAULT_MAX_CUT_SETS}; 0: all)",
     )
     fta.add_argument(
         "--cutoff", type=float, default=0.0, metavar="P", help="list cut sets with probability >= P"
@@ -66,7 +87,7 @@ def add_parsers(subparsers) -> None:
     fta.add_argument(
         "--json",
         action="store_true",
-        help='print {"top","probability","cut_sets","rare_event","mcub"}',
+        help='print {"top","probability","cut_sets","rare_event","mcub","search"}',
     )
     fta.add_argument(
         "--out", metavar="DIR", help="write cut_sets.parquet and importance.parquet there"
@@ -177,18 +198,60 @@ def _write_parquet(out: Path, cut_sets: list[CutSet], imp: pd.DataFrame) -> None
     atomic_write(out / "importance.parquet", lambda tmp: pq.write_table(table, tmp))
 
 
+def _bound(value: float, flag: str, kind: type) -> float | None:
+    """A limit flag's value: None for 0 (no limit); InputError unless >= 0."""
+    if not value >= 0:
+        raise InputError(flag, 0, "", f"{value} is not a {kind.__name__} >= 0 (0: no limit)")
+    return kind(value) if value else None
+
+
+def _search_report(search: Search, counts: list[int], listed: int, args) -> dict:
+    """What the cut-set search covered, and whether (and why) the list is not all of them."""
+    order, total = search.mcs.max_order, sum(counts)
+    reasons = []
+    if search.timed_out:
+        reasons.append(
+            f"the {args.time_budget:g} s time budget ran out: cut sets of more than "
+            f"{order} events were not searched"
+        )
+    elif not search.complete:
+        reasons.append(f"cut sets of more than {order} events exist and were not searched")
+    if listed < total:
+        reasons.append(f"listed the {listed} most probable of {total}")
+    return {
+        "max_order": order,
+        "complete": search.complete,
+        "timed_out": search.timed_out,
+        "count": total,
+        "count_by_order": counts,
+        "listed": listed,
+        "truncated": bool(reasons),
+        "truncation": "; ".join(reasons) + f" (for more: {MORE})" if reasons else None,
+    }
+
+
 @_input_errors
 def run_fta(args: argparse.Namespace) -> int:
-    """``det fta``: exact top-event probability, minimal cut sets, bounds and importance."""
+    """``det fta``: exact top-event probability, minimal cut sets (bounded by default: order,
+    time, count; the output says when the list is truncated), bounds and importance."""
+    max_order = _bound(args.max_order, "--max-order", int)
+    seconds = _bound(args.time_budget, "--time-budget", float)
+    max_listed = _bound(args.max_cut_sets, "--max-cut-sets", int)
     tree = _load_tree(args)
     p = tree.probabilities()
     tb = TreeBDD(tree)
     prob = tb.probability(p)
     imp = importance(tb, p)
-    mcs = MinimalCutSets(tb, args.max_order)
-    cut_sets = sorted(
-        mcs.enumerate(p, cutoff=args.cutoff), key=lambda c: (-c.probability, c.events)
-    )
+    search = bounded_search(tb, max_order, seconds)
+    mcs = search.mcs
+    if max_listed is None:
+        cut_sets = sorted(
+            mcs.enumerate(p, cutoff=args.cutoff), key=lambda c: (-c.probability, c.events)
+        )
+    else:
+        cut_sets = mcs.most_probable(p, max_listed, cutoff=args.cutoff)
+    counts = mcs.count_by_order()
+    report = _search_report(search, counts, len(cut_sets), args)
     if args.out:
         try:
             _write_parquet(Path(args.out), cut_sets, imp)
@@ -206,20 +269,23 @@ def run_fta(args: argparse.Namespace) -> int:
                     ],
                     "rare_event": rare_event(cut_sets),
                     "mcub": mcub(cut_sets),
+                    "search": report,
                 }
             )
         )
         return 0
-    counts = mcs.count_by_order()
     print(f"top event {tree.top!r}: probability {prob:.10g} (exact, BDD)")
-    bound = "" if args.max_order is None else f" of order <= {args.max_order}"
+    bound = "" if search.complete else f" of order <= {mcs.max_order}"
     print(
         f"minimal cut sets{bound}: {sum(counts)} (by order: "
         + ", ".join(f"{k}: {n}" for k, n in enumerate(counts) if n)
         + ")"
     )
+    if report["truncated"]:
+        print(f"cut-set list truncated: {report['truncation']}")
     print(
-        f"listed {len(cut_sets)}: rare-event {rare_event(cut_sets):.10g}, min-cut upper bound {mcub(cut_sets):.10g}"
+        f"listed {len(cut_sets)}: rare-event {rare_event(cut_sets):.10g}, "
+        f"min-cut upper bound {mcub(cut_sets):.10g}"
     )
     for c in cut_sets[:SHOWN_CUT_SETS]:
         print(f"  {c.probability:.4e}  {' '.join(c.events)}")

@@ -17,7 +17,10 @@ Counting is exact (integers on the BDD's paths); enumeration prunes by order and
 
 from __future__ import annotations
 
+import heapq
+import itertools
 import math
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -34,6 +37,10 @@ class CutSet:
         return len(self.events)
 
 
+class OutOfTime(Exception):
+    """The cut-set search ran past its deadline (what it had memoised stays valid)."""
+
+
 class MinimalCutSets:
     """The minimal cut sets of a compiled tree with at most ``max_order`` events (all when
     None); the variable order is frozen from here on.
@@ -41,31 +48,50 @@ class MinimalCutSets:
     With a bound b the recurrences keep only sets of at most b events: Up_b(F) = ite(x,
     Up_{b-1}(F1) | Up_b(F0), Up_b(F0)) and Min_b(F) = ite(x, Min_{b-1}(F1) & ~Up_{b-1}(F0),
     Min_b(F0)), with Up_0(F) and Min_0(F) decided by F(empty set) alone, so a low order
-    bound also bounds the work on large trees."""
+    bound also bounds the work on large trees. ``deadline`` (a time.perf_counter() value)
+    makes any step past it raise :class:`OutOfTime`; :meth:`extend` raises the bound
+    reusing the work done for lower ones."""
 
-    def __init__(self, tb: TreeBDD, max_order: int | None = None):
+    def __init__(
+        self, tb: TreeBDD, max_order: int | None = None, deadline: float | None = None
+    ):
         self.tb = tb
         bdd = tb.bdd
         bdd.configure(reordering=False)
         self.n = len(tb.events)
-        self.max_order = max_order
+        self.deadline = deadline
         self._names = [bdd.var_at_level(i) for i in range(self.n)]
         self._up: dict[tuple[Function, int], Function] = {}
         self._min: dict[tuple[Function, int], Function] = {}
         self._empty: dict[Function, bool] = {}
         self._cubes: dict[tuple[int, int], Function] = {}
-        top = tb.top
+        self.extend(max_order)
+
+    def extend(self, max_order: int | None) -> None:
+        """Make ``family`` the minimal cut sets of at most ``max_order`` events (None: all)."""
+        top = self.tb.top
         budget = self.n if max_order is None else max(0, min(max_order, self.n))
-        self.family = self._cube(0, tb.level(top)) & self._minsol(top, budget)
+        self.family = self._cube(0, self.tb.level(top)) & self._minsol(top, budget)
+        self.max_order = max_order
+
+    def complete(self) -> bool:
+        """Whether ``family`` holds every minimal cut set: every set on which the top event
+        occurs contains one of at most max_order events on which it occurs."""
+        if self.max_order is None or self.max_order >= self.n:
+            return True
+        top = self.tb.top
+        return top <= self._upward(top, self.max_order)  # CUDD's implication test
+
+    def _tick(self) -> None:
+        if self.deadline is not None and time.perf_counter() > self.deadline:
+            raise OutOfTime
 
     def _cube(self, a: int, b: int) -> Function:
         """All events at levels a..b-1 false."""
         key = (a, b)
         f = self._cubes.get(key)
         if f is None:
-            f = self.tb.bdd.true
-            for lev in range(b - 1, a - 1, -1):
-                f = f & ~self.tb.bdd.var(self._names[lev])
+            f = self.tb.bdd.cube(dict.fromkeys(self._names[a:b], False))
             self._cubes[key] = f
         return f
 
@@ -87,6 +113,7 @@ class MinimalCutSets:
         b = min(b, self.n - self.tb.level(u))
         f = self._up.get((u, b))
         if f is None:
+            self._tick()
             lo, hi = cofactors(u)
             up_lo = self._upward(lo, b)
             f = bdd.ite(bdd.var(u.var), self._upward(hi, b - 1) | up_lo, up_lo)
@@ -101,6 +128,7 @@ class MinimalCutSets:
         b = min(b, self.n - lev)
         f = self._min.get((u, b))
         if f is None:
+            self._tick()
             lo, hi = cofactors(u)
             with_x = (
                 self._cube(lev + 1, self.tb.level(hi))
@@ -153,6 +181,56 @@ class MinimalCutSets:
             q = prob * p[u.var]
             if len(events) < limit and q >= cutoff and hi != self.tb.bdd.false:
                 stack.append((hi, events + (u.var,), q))
+
+
+    def most_probable(self, p: dict[str, float], n: int, cutoff: float = 0.0) -> list[CutSet]:
+        """The ``n`` most probable minimal cut sets of probability >= cutoff, most probable
+        first: a branch and bound over the family (adding an event never raises a set's
+        probability), so it visits little more than the sets it keeps."""
+        heap: list[tuple[float, int, CutSet]] = []  # the best so far, least probable on top
+        tie = itertools.count()
+        true, false = self.tb.bdd.true, self.tb.bdd.false
+        stack: list[tuple[Function, tuple[str, ...], float]] = [(self.family, (), 1.0)]
+        while stack and n > 0:
+            u, events, prob = stack.pop()
+            if len(heap) == n and prob <= heap[0][0]:
+                continue
+            if u.var is None:
+                if u == true:
+                    item = (prob, next(tie), CutSet(events, prob))
+                    (heapq.heappush if len(heap) < n else heapq.heapreplace)(heap, item)
+                continue
+            lo, hi = cofactors(u)
+            stack.append((lo, events, prob))
+            q = prob * p[u.var]
+            if q >= cutoff and hi != false:
+                stack.append((hi, events + (u.var,), q))
+        return sorted((c for _, _, c in heap), key=lambda c: (-c.probability, c.events))
+
+
+@dataclass(frozen=True)
+class Search:
+    """Outcome of a bounded cut-set search: ``mcs.family`` holds every minimal cut set of at
+    most ``mcs.max_order`` events; ``complete`` when no larger one exists; ``timed_out`` when
+    the time budget stopped the search before its order limit."""
+
+    mcs: MinimalCutSets
+    complete: bool
+    timed_out: bool
+
+
+def bounded_search(tb: TreeBDD, max_order: int | None, seconds: float | None) -> Search:
+    """Minimal cut sets order by order (1, 2, ... up to ``max_order``; None: no limit) until
+    they are complete or ``seconds`` have passed; the exact probability needs none of this."""
+    limit = len(tb.events) if max_order is None else min(max_order, len(tb.events))
+    mcs = MinimalCutSets(tb, 0)
+    mcs.deadline = None if seconds is None else time.perf_counter() + seconds
+    try:
+        while not (done := mcs.complete()) and mcs.max_order < limit:
+            mcs.extend(mcs.max_order + 1)  # leaves family as it was if it runs out of time
+    except OutOfTime:
+        return Search(mcs, False, True)
+    return Search(mcs, done, False)
 
 
 def rare_event(cut_sets: list[CutSet]) -> float:

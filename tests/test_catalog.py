@@ -272,7 +272,9 @@ def test_cli_json_and_parquet(tmp_path, capsys):
         == 0
     )
     res = json.loads(capsys.readouterr().out)
-    assert set(res) == {"top", "probability", "cut_sets", "rare_event", "mcub"}
+    assert set(res) == {"top", "probability", "cut_sets", "rare_event", "mcub", "search"}
+    assert res["search"]["complete"] and not res["search"]["truncated"]  # the defaults hold all
+    assert res["search"]["count"] == len(res["cut_sets"])
     assert res["probability"] <= res["mcub"] <= res["rare_event"]  # coherent tree, all cut sets
     cs = pq.read_table(out / "cut_sets.parquet").to_pandas()
     assert len(cs) == len(res["cut_sets"]) and list(cs["probability"]) == sorted(
