@@ -30,7 +30,7 @@ from fault_catalog.tree import FaultTree
 SHOWN_CUT_SETS = 20
 # det fta's cut-set search is bounded by default (the probability never is: the BDD is exact)
 DEFAULT_MAX_ORDER = 6
-DEFAULT_TIME_BUDGET_S = 20.0
+DEFAULT_TIME_BUDGET_S = 10.0
 DEFAULT_MAX_CUT_SETS = 1000
 MORE = "--max-order N (0: no limit), --time-budget S (0: none), --max-cut-sets N (0: all)"
 

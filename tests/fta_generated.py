@@ -26,7 +26,7 @@ def _p(i: int) -> float:
 
 
 def generated_tree(modules: int = 300) -> FaultTree:
-    """The tree with ``modules`` modules (300: 4601 gates, 5804 basic events)."""
+    """The tree with ``modules`` modules (300: 4801 gates, 6004 basic events)."""
     gates: list[Gate] = []
     probs: dict[str, float] = {f"s{j}": 1e-3 * (j + 1) for j in range(SHARED)}
     counter = itertools.count()
