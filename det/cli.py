@@ -18,6 +18,7 @@ def cmd_run(args) -> int:
     import dataclasses
 
     from det.engine import run_study
+    from det.results import RunFolderError
     from det.runner import JaxSimulator
     from det.static_dynamic import write_static_dynamic
     from det.study import StudyError, load_study, select_modes
@@ -42,17 +43,27 @@ def cmd_run(args) -> int:
     sim = JaxSimulator(study.vehicle.name, study.mission.name, study.run.slots, study.run.devices,
                        dt=study.run.dt, wind=wind)
     print(f"nominal flight: {sim.mission_time_s:.0f} s; {len(cat.modes)} fault modes", flush=True)
+
+    def finish(out: Path) -> None:
+        write_static_dynamic(out, cat, select_modes(list(cat.modes), study.faults))
+        _record_command(out, args)
+        if not args.no_report:
+            from reports.build import build_report
+
+            print(f"report: {build_report(out)}")
+
     try:
-        run_study(study, sim, list(cat.modes), out, resume=args.resume)
-    except StudyError as err:
+        run_study(study, sim, list(cat.modes), out, resume=args.resume, then=finish)
+    except (StudyError, RunFolderError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    write_static_dynamic(out, cat, select_modes(list(cat.modes), study.faults))
-    _record_command(out, args)
-    if not args.no_report:
-        from reports.build import build_report
-
-        print(f"report: {build_report(out)}")
+    except OSError as err:
+        print(
+            f"error: cannot write the results to {out}: {err.strerror or err}; the batches "
+            f"finished so far are kept there: make room and rerun with --resume",
+            file=sys.stderr,
+        )
+        return 1
     print(f"results: {out}")
     return 0
 

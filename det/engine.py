@@ -16,6 +16,7 @@ import inspect
 import math
 import platform
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -287,16 +288,30 @@ def run_study(
     out_dir: Path | str,
     resume: bool = False,
     progress: Progress | None = None,
+    then: Callable[[Path], None] | None = None,
 ) -> Path:
     """Run the whole study into ``out_dir`` (see det.results for the layout); returns ``out_dir``.
 
-    ``resume``: continue an interrupted run in ``out_dir`` (same study), redoing nothing.
+    ``resume``: continue an interrupted run in ``out_dir`` (same study), redoing nothing, except
+    batches whose parts fail their checksums. ``then(out_dir)`` runs while the folder is still
+    locked (the CLI adds its own files). Raises results.RunFolderError if another run holds
+    the folder, OSError if it cannot be written (what was committed stays readable).
     """
     wall0 = time.perf_counter()
     out, text = Path(out_dir), dump_study(study)
     ctx = _context(study, simulator, catalog_modes)
-    store = results.RunStore(out, _resume_key(study), resume)
-    prog = progress or make_progress()
+    with results.RunStore(out, _resume_key(study), resume) as store:
+        _fly(ctx, store, progress or make_progress(), out, text, wall0)
+        if then is not None:
+            then(out)
+    return out
+
+
+def _fly(
+    ctx: _Ctx, store: results.RunStore, prog: Progress, out: Path, text: str, wall0: float
+) -> None:
+    """The study's batches depth by depth, the recorded trajectories and the final tables."""
+    study, simulator = ctx.study, ctx.sim
     done = _Done([], [], [], [], [], [], [])
     level = [Node(0, -1, (), (), simulator.phases()[0].label, 1.0, 1.0)]
     start = [np.asarray(x)[None] for x in jax.tree_util.tree_leaves(simulator.initial_state())]
@@ -321,7 +336,6 @@ def run_study(
     finally:
         prog.close()
     _write(ctx, out, text, done, store.resumed, time.perf_counter() - wall0)
-    return out
 
 
 def _concat(done: _Done) -> dict[str, np.ndarray]:

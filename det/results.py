@@ -6,18 +6,24 @@ Layout of ``out_dir``::
     timeseries/nominal.parquet, branch_NNNNNN.parquet decimated trajectories (nominal, recorded)
     static_dynamic.parquet fta.json                   FMECA / fault tree beside it (det.static_dynamic)
     study.toml manifest.json                          resolved study; versions, timing, completeness
-    parts/ledger.json                                 finished batches (the commit record)
+    parts/ledger.json                                 finished batches and their files' sha256
     parts/<batch>.parquet, parts/<batch>.npz          raw results and children's start states
+    .det-run.lock                                     held (flock) while a det run uses the folder
 
 Every file is written to a temporary name in the same folder and moved into place with
 ``os.replace``; a batch counts as finished only once the ledger names it, so a kill at any moment
-leaves either the batch fully committed or not at all.
+leaves either the batch fully committed or not at all. On resume each part is checked against
+the ledger's checksums, and a truncated or corrupted one is flown again.
 """
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
+import io
 import json
+import os
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -58,6 +64,10 @@ def write_parquet(path: Path, table: pa.Table) -> None:
     atomic_write(path, lambda p: pq.write_table(table, p))
 
 
+def write_bytes(path: Path, data: bytes) -> None:
+    atomic_write(path, lambda p: p.write_bytes(data))
+
+
 def write_text(path: Path, text: str) -> None:
     atomic_write(path, lambda p: p.write_text(text, encoding="utf-8"))
 
@@ -66,17 +76,52 @@ def write_json(path: Path, obj: Any) -> None:
     write_text(path, json.dumps(obj, indent=2, sort_keys=True, default=float) + "\n")
 
 
-def _save_npz(path: Path, leaves: list[np.ndarray]) -> None:
-    def write(p: Path) -> None:
-        with open(p, "wb") as f:  # a file object: np.savez would append ".npz" to a bare name
-            np.savez(f, *leaves)
+def _parquet_bytes(table: pa.Table) -> bytes:
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink)
+    return sink.getvalue().to_pybytes()
 
-    atomic_write(path, write)
+
+def _npz_bytes(leaves: list[np.ndarray]) -> bytes:
+    buf = io.BytesIO()
+    np.savez(buf, *leaves)
+    return buf.getvalue()
+
+
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+LOCK_NAME = ".det-run.lock"
+
+
+class RunFolderError(ValueError):
+    """The run folder cannot be used as asked: another det run holds it, or --resume names a
+    folder of another study. The CLI prints it and exits 2."""
+
+
+def _lock(out: Path) -> int:
+    """Hold ``out/.det-run.lock`` (flock: released when this process ends, however it ends)."""
+    out.mkdir(parents=True, exist_ok=True)
+    fd = os.open(out / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.read(fd, 32).decode(errors="replace").strip() or "unknown"
+        os.close(fd)
+        raise RunFolderError(
+            f"{out} is in use by another det run (pid {holder}); "
+            "wait for it to finish or give another --out"
+        ) from None
+    os.ftruncate(fd, 0)
+    os.write(fd, f"{os.getpid()}\n".encode())  # who holds it, for the message above
+    return fd
 
 
 class RunStore:
     """Per-batch commits under ``out_dir/parts`` so an interrupted study resumes where it stopped.
 
+    Holds the folder's lock from construction to :meth:`close` (use it as a context manager).
     ``key`` (the resolved study text) must match the interrupted run's on resume; a fresh run
     (``resume=False``) discards earlier parts.
     """
@@ -86,18 +131,66 @@ class RunStore:
         self.parts = self.out / "parts"
         self.ledger_path = self.parts / "ledger.json"
         self.key = hashlib.sha256(key.encode()).hexdigest()
-        self.done: list[str] = []
+        self.done: dict[str, dict[str, str]] = {}  # part name -> {suffix: sha256 of its file}
         self.resumed = False
-        if resume and self.ledger_path.exists():
-            ledger = json.loads(self.ledger_path.read_text())
-            if ledger["study_sha256"] != self.key:
-                raise ValueError(
-                    f"{self.out}: the study changed since the interrupted run; rerun without --resume"
+        self._fd: int | None = _lock(self.out)
+        try:
+            self._drop_temporaries()
+            if resume and self.ledger_path.exists():
+                self._resume()
+            else:
+                self._clear()
+            self.parts.mkdir(parents=True, exist_ok=True)
+        except BaseException:
+            self.close()
+            raise
+
+    def close(self) -> None:
+        """Release the folder's lock."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> RunStore:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _drop_temporaries(self) -> None:
+        """Temporary files of writes a killed run left unfinished."""
+        for folder in (self.out, self.parts, self.out / "timeseries"):
+            if folder.is_dir():
+                for p in folder.glob(".*.tmp"):
+                    p.unlink(missing_ok=True)
+
+    def _resume(self) -> None:
+        ledger = json.loads(self.ledger_path.read_text())
+        if ledger.get("study_sha256") != self.key:
+            raise RunFolderError(
+                f"{self.out}: the study changed since the interrupted run; rerun without --resume"
+            )
+        parts = ledger.get("parts")
+        for name, sums in (parts if isinstance(parts, dict) else {}).items():
+            if self._intact(name, sums):
+                self.done[name] = sums
+            else:
+                print(
+                    f"warning: {self.parts / name}: truncated or corrupted (checksum differs "
+                    "from the ledger); its batch is flown again",
+                    file=sys.stderr,
                 )
-            self.done, self.resumed = list(ledger["parts"]), True
-        else:
-            self._clear()
-        self.parts.mkdir(parents=True, exist_ok=True)
+        self.resumed = True
+
+    def _intact(self, name: str, sums: dict[str, str]) -> bool:
+        for suffix in (".parquet", ".npz"):
+            try:
+                data = (self.parts / f"{name}{suffix}").read_bytes()
+            except OSError:
+                return False
+            if _sha256(data) != sums.get(suffix):
+                return False
+        return True
 
     def _clear(self) -> None:
         """A fresh run: drop the parts and final files of an earlier run in this folder."""
@@ -113,10 +206,13 @@ class RunStore:
         return name in self.done
 
     def commit(self, name: str, table: pa.Table, leaves: list[np.ndarray]) -> None:
-        """Store a finished batch: its raw results and its children's start-state leaves."""
-        write_parquet(self.parts / f"{name}.parquet", table)
-        _save_npz(self.parts / f"{name}.npz", leaves)
-        self.done.append(name)
+        """Store a finished batch (its raw results and its children's start-state leaves),
+        then name it in the ledger with its files' checksums."""
+        sums = {}
+        for suffix, data in ((".parquet", _parquet_bytes(table)), (".npz", _npz_bytes(leaves))):
+            write_bytes(self.parts / f"{name}{suffix}", data)
+            sums[suffix] = _sha256(data)
+        self.done[name] = sums
         write_json(self.ledger_path, {"study_sha256": self.key, "parts": self.done})
 
     def load(self, name: str) -> tuple[pa.Table, list[np.ndarray]]:

@@ -5,7 +5,14 @@ import pyarrow as pa
 import pytest
 
 from det import schema
-from det.results import RunStore, atomic_write, result_arrays, result_table, write_text
+from det.results import (
+    RunFolderError,
+    RunStore,
+    atomic_write,
+    result_arrays,
+    result_table,
+    write_text,
+)
 
 
 def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path):
@@ -33,6 +40,7 @@ def test_commit_load_round_trip(tmp_path):
     store = RunStore(tmp_path, "study text", resume=False)
     table, leaves = parts()
     store.commit("d1_b00000", table, leaves)
+    store.close()
     again = RunStore(tmp_path, "study text", resume=True)
     assert again.resumed and again.has("d1_b00000") and not again.has("d1_b00001")
     t2, l2 = again.load("d1_b00000")
@@ -47,13 +55,15 @@ def test_zero_children_batch_round_trips(tmp_path):
     store = RunStore(tmp_path, "k", resume=False)
     table, _ = parts(1)
     store.commit("d2_b00000", table, [np.zeros((0, 4))])
+    store.close()
     assert RunStore(tmp_path, "k", resume=True).load("d2_b00000")[1][0].shape == (0, 4)
 
 
 def test_resume_with_another_study_is_refused_and_fresh_runs_clear_parts(tmp_path):
     store = RunStore(tmp_path, "study A", resume=False)
     store.commit("d0_b00000", *parts())
-    with pytest.raises(ValueError, match="study changed"):
+    store.close()
+    with pytest.raises(RunFolderError, match="study changed"):
         RunStore(tmp_path, "study B", resume=True)
     fresh = RunStore(tmp_path, "study A", resume=False)
     assert not fresh.has("d0_b00000") and list((tmp_path / "parts").iterdir()) == []
@@ -83,4 +93,5 @@ def test_fresh_run_removes_the_files_of_an_earlier_run(tmp_path):
         (tmp_path / name).write_text("old")
     (tmp_path / "notes.txt").write_text("mine")
     RunStore(tmp_path, "k", resume=False)
-    assert sorted(p.name for p in tmp_path.rglob("*") if p.is_file()) == ["notes.txt"]
+    files = sorted(p.name for p in tmp_path.rglob("*") if p.is_file())
+    assert files == [".det-run.lock", "notes.txt"]  # the lock file stays (flock is released)
