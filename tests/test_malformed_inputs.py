@@ -49,14 +49,6 @@ def _cli(kind: str, f: dict[str, Path]) -> int:
     return fc_cli.main(args)
 
 
-@pytest.fixture
-def env(monkeypatch):
-    """det.cli.main sets JAX variables with setdefault; keep them out of the test process."""
-    monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
-    monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", "")
-    monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
-
-
 KINDS = ("fmeca", "gates", "events", "house", "mef", "study")
 ENCODINGS = {  # name -> (bytes of the file from its text, words in the message)
     "utf-16": (lambda t: t.encode("utf-16"), "UTF-16"),
@@ -69,7 +61,7 @@ ENCODINGS = {  # name -> (bytes of the file from its text, words in the message)
 
 @pytest.mark.parametrize("kind", KINDS)
 @pytest.mark.parametrize("encoding", ENCODINGS)
-def test_only_utf8_is_read(tmp_path, capsys, env, kind, encoding):
+def test_only_utf8_is_read(tmp_path, capsys, det_cli_env, kind, encoding):
     f = _files(tmp_path)
     to_bytes, words = ENCODINGS[encoding]
     f[kind].write_bytes(to_bytes(f[kind].read_text(encoding="utf-8")))
