@@ -105,18 +105,19 @@ class TreeBDD:
         return len(self.events) if u.var is None else u.level
 
     def _nodes(self) -> list[Function]:
-        """The regular nodes under the top, top level first (children after parents)."""
+        """The regular nodes under the top, each after all of its descendants (post-order)."""
         if self._order is None:
-            nodes, stack, seen = [], [regular(self.top)], set()
+            order: list[Function] = []
+            seen: set[Function] = set()
+            stack: list[tuple[Function, bool]] = [(regular(self.top), False)]
             while stack:
-                r = stack.pop()
-                if r.var is None or r in seen:
-                    continue
-                seen.add(r)
-                nodes.append(r)
-                stack.extend((regular(r.low), regular(r.high)))
-            nodes.sort(key=lambda r: r.level)
-            self._order = nodes
+                r, children_done = stack.pop()
+                if children_done:
+                    order.append(r)
+                elif r.var is not None and r not in seen:
+                    seen.add(r)
+                    stack += ((r, True), (regular(r.low), False), (regular(r.high), False))
+            self._order = order
         return self._order
 
     def _node_probabilities(self, p: dict[str, float]) -> dict[Function, float]:
@@ -124,9 +125,10 @@ class TreeBDD:
         key = tuple(p[e] for e in self.events)
         if self._memo is None or self._memo[0] != key:
             prob: dict[Function, float] = {}
-            for r in reversed(self._nodes()):
+            value = self._value
+            for r in self._nodes():
                 q = p[r.var]
-                prob[r] = q * self._value(r.high, prob) + (1.0 - q) * self._value(r.low, prob)
+                prob[r] = q * value(r.high, prob) + (1.0 - q) * value(r.low, prob)
             self._memo = (key, prob)
         return self._memo[1]
 
@@ -147,7 +149,7 @@ class TreeBDD:
         if top.var is None:
             return out
         prob = self._node_probabilities(p)
-        coef = dict.fromkeys(self._nodes(), 0.0)  # dP(top) / dP(regular node)
+        coef = dict.fromkeys(reversed(self._nodes()), 0.0)  # dP(top) / dP(regular node)
         coef[regular(top)] = -1.0 if top.negated else 1.0
         for r, c in coef.items():  # top-down: a node's parents are all done before it
             hi, lo = r.high, r.low
