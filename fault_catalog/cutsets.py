@@ -220,17 +220,19 @@ class Search:
 
 
 def bounded_search(tb: TreeBDD, max_order: int | None, seconds: float | None) -> Search:
-    """Minimal cut sets order by order (1, 2, ... up to ``max_order``; None: no limit) until
-    they are complete or ``seconds`` have passed; the exact probability needs none of this."""
+    """Minimal cut sets order by order (1, 2, ... up to ``max_order``) until ``seconds`` have
+    passed; the exact probability needs none of this. Completeness is tested once at the end
+    (on a large tree each test costs seconds), or after every order when there is no
+    ``max_order``, to know when to stop."""
     limit = len(tb.events) if max_order is None else min(max_order, len(tb.events))
     mcs = MinimalCutSets(tb, 0)
     mcs.deadline = None if seconds is None else time.perf_counter() + seconds
     try:
-        while not (done := mcs.complete()) and mcs.max_order < limit:
+        while mcs.max_order < limit and not (max_order is None and mcs.complete()):
             mcs.extend(mcs.max_order + 1)  # leaves family as it was if it runs out of time
+        return Search(mcs, mcs.complete(), False)
     except OutOfTime:
         return Search(mcs, False, True)
-    return Search(mcs, done, False)
 
 
 def rare_event(cut_sets: list[CutSet]) -> float:
