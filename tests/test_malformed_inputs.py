@@ -91,3 +91,21 @@ def test_bad_byte_is_placed_by_line_and_column(tmp_path, capsys):
     f["gates"].write_bytes(GATES.encode() + b"g2,caf\xe9,OR,,a,\n")
     assert _cli("gates", f) == 2
     assert f"{f['gates']}:3: is not UTF-8 text (byte 0xe9 at column 7)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "fmeca,words",
+    [
+        ((HEADER + row(sim_effect="low_torque", magnitude="7")).encode(), "outside (0, 1)"),
+        ((HEADER + row(lambda_item_per_h="inf")).encode(), "'inf' is not a finite number"),
+        ((HEADER + row()).encode("utf-16"), "UTF-16"),
+    ],
+)
+def test_det_run_refuses_a_bad_catalog_of_its_study(tmp_path, capsys, det_cli_env, fmeca, words):
+    (tmp_path / "fmeca.csv").write_bytes(fmeca)
+    study = tmp_path / "study.toml"
+    study.write_text(STUDY.replace('catalog = "default"', 'fmeca = "fmeca.csv"'))
+    assert det_cli.main(["run", str(study), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert str(tmp_path / "fmeca.csv") in err and words in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()  # refused before anything is written
