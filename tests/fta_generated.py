@@ -79,6 +79,7 @@ def exact_probability(tree: FaultTree) -> float:
         memo: dict[str, float] = {}
         for gid in tree.gates:  # each gate is defined after its inputs
             g = tree.gates[gid]
-            memo[gid] = _gate_probability(g.type, g.k, [memo.get(i, given.get(i)) for i in g.inputs])
+            inputs = [memo[i] if i in memo else given[i] for i in g.inputs]
+            memo[gid] = _gate_probability(g.type, g.k, inputs)
         total.append(weight * memo["top"])
     return math.fsum(total)

@@ -315,8 +315,13 @@ def test_cli_json_and_parquet(tmp_path, capsys):
 
 @pytest.mark.parametrize(
     "effect,component,magnitude",
-    [("gear_surface", "gearbox1", "1"), ("high_torque", "motor1", "-0.3"), ("low_torque", "motor1", "0.99")],
+    [
+        ("gear_surface", "gearbox1", "1"),
+        ("high_torque", "motor1", "-0.3"),
+        ("low_torque", "motor1", "0.99"),
+    ],
 )
 def test_magnitudes_at_the_edge_of_their_range_are_accepted(tmp_path, effect, component, magnitude):
-    path = write(tmp_path / "f.csv", HEADER + row(sim_effect=effect, component=component, magnitude=magnitude))
+    cells = row(sim_effect=effect, component=component, magnitude=magnitude)
+    path = write(tmp_path / "f.csv", HEADER + cells)
     assert load_catalog(path, "quad_electric").modes[0].magnitude == float(magnitude)

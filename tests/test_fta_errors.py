@@ -169,7 +169,7 @@ MEF_CASES = [  # (xml, line, column, words)
         "cycle through G1 -> G2 -> G1",
     ),
     (  # far beyond expat's first buffer: the line is still the element's own
-        "<opsa-mef>\n<define-gate name=\"t\">\n<or><basic-event name=\"e0\"/></or>\n</define-gate>\n"
+        '<opsa-mef>\n<define-gate name="t">\n<or><basic-event name="e0"/></or>\n</define-gate>\n'
         + "".join(
             f'<define-basic-event name="e{i}">\n<float value="0.1"/>\n</define-basic-event>\n'
             for i in range(3000)
