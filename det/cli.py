@@ -18,7 +18,7 @@ def cmd_run(args) -> int:
     import dataclasses
 
     from det.engine import run_study
-    from det.results import RunFolderError
+    from det.results import RunFolderError, check_free
     from det.runner import JaxSimulator
     from det.static_dynamic import write_static_dynamic
     from det.study import StudyError, load_study, select_modes
@@ -38,6 +38,13 @@ def cmd_run(args) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     out = Path(args.out or study.run.out_dir or Path("results") / study.study.name)
+    try:
+        check_free(out)
+    except RunFolderError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except OSError as err:
+        return _write_error(out, err)
     print(f"{study.study.name}: trimming {study.vehicle.name}, designing its controller and flying the "
           f"nominal {study.mission.name} mission", flush=True)
     sim = JaxSimulator(study.vehicle.name, study.mission.name, study.run.slots, study.run.devices,
@@ -58,14 +65,19 @@ def cmd_run(args) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except OSError as err:
-        print(
-            f"error: cannot write the results to {out}: {err.strerror or err}; the batches "
-            f"finished so far are kept there: make room and rerun with --resume",
-            file=sys.stderr,
-        )
-        return 1
+        return _write_error(out, err)
     print(f"results: {out}")
     return 0
+
+
+def _write_error(out: Path, err: OSError) -> int:
+    """Exit 1 with a message naming the run folder (a full disk, a folder not writable)."""
+    print(
+        f"error: cannot write the results to {out}: {err.strerror or err}; the batches "
+        "finished so far are kept there: make room and rerun with --resume",
+        file=sys.stderr,
+    )
+    return 1
 
 
 def _record_command(out: Path, args) -> None:

@@ -118,6 +118,12 @@ def _lock(out: Path) -> int:
     return fd
 
 
+def check_free(out_dir: Path) -> None:
+    """Raise RunFolderError at once if another det run holds ``out_dir`` (before minutes of
+    setup; the RunStore checks again when it takes the folder)."""
+    os.close(_lock(Path(out_dir)))
+
+
 class RunStore:
     """Per-batch commits under ``out_dir/parts`` so an interrupted study resumes where it stopped.
 

@@ -1,5 +1,7 @@
 """Run folder I/O: atomic writes, per-batch commits, resume keys."""
 
+import os
+
 import numpy as np
 import pyarrow as pa
 import pytest
@@ -95,3 +97,12 @@ def test_fresh_run_removes_the_files_of_an_earlier_run(tmp_path):
     RunStore(tmp_path, "k", resume=False)
     files = sorted(p.name for p in tmp_path.rglob("*") if p.is_file())
     assert files == [".det-run.lock", "notes.txt"]  # the lock file stays (flock is released)
+
+
+def test_a_second_store_on_a_folder_in_use_is_refused_until_the_first_closes(tmp_path):
+    first = RunStore(tmp_path, "k", resume=False)
+    with pytest.raises(RunFolderError, match=f"in use by another det run \\(pid {os.getpid()}\\)"):
+        RunStore(tmp_path, "k", resume=True)
+    first.close()
+    with RunStore(tmp_path, "k", resume=True) as again:  # the lock file left behind is no lock
+        assert (tmp_path / ".det-run.lock").exists() and not again.done
