@@ -217,7 +217,8 @@ def _search_report(search: Search, counts: list[int], listed: int, args) -> dict
     elif not search.complete:
         reasons.append(f"cut sets of more than {order} events exist and were not searched")
     if listed < total:
-        reasons.append(f"listed the {listed} most probable of {total}")
+        cutoff = f" with probability >= {args.cutoff:g} (--cutoff)" if args.cutoff > 0 else ""
+        reasons.append(f"listed the {listed} most probable of {total}{cutoff}")
     return {
         "max_order": order,
         "complete": search.complete,
