@@ -198,7 +198,7 @@ def _write_parquet(out: Path, cut_sets: list[CutSet], imp: pd.DataFrame) -> None
     atomic_write(out / "importance.parquet", lambda tmp: pq.write_table(table, tmp))
 
 
-def _bound(value: float, flag: str, kind: type) -> float | None:
+def _bound(value: float, flag: str, kind: type) -> int | float | None:
     """A limit flag's value: None for 0 (no limit); InputError unless >= 0."""
     if not value >= 0:
         raise InputError(flag, 0, "", f"{value} is not a {kind.__name__} >= 0 (0: no limit)")
