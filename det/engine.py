@@ -209,7 +209,7 @@ def _batch(
         table, child_leaves = store.load(name)
         res = results.result_arrays(table)
         if not np.array_equal(res["branch_id"], ids):
-            raise ValueError(
+            raise results.RunFolderError(
                 f"{store.parts / name}: branch ids differ from the plan; rerun without --resume"
             )
     else:

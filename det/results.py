@@ -113,8 +113,12 @@ def _lock(out: Path) -> int:
             f"{out} is in use by another det run (pid {holder}); "
             "wait for it to finish or give another --out"
         ) from None
-    os.ftruncate(fd, 0)
-    os.write(fd, f"{os.getpid()}\n".encode())  # who holds it, for the message above
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())  # who holds it, for the message above
+    except OSError:
+        os.close(fd)
+        raise
     return fd
 
 
