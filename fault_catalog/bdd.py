@@ -75,7 +75,7 @@ class TreeBDD:
         self.events = tree.event_order()
         if self.events:
             self.bdd.declare(*self.events)
-        needed = 10 * len(self.events) + 500  # recursive passes go one frame per BDD level
+        needed = 10 * len(self.events) + 500  # the cut-set recursions go one frame per level
         if needed > sys.getrecursionlimit():
             sys.setrecursionlimit(needed)
         self.top = self._compile()
