@@ -40,7 +40,7 @@ YAW_RESIDUAL = 5  # index of the yaw acceleration in the residual vector
 MAX_STEP = 1.0  # largest change of any unknown in one Newton step [rad or -]
 ALLOCATION_MARGIN = 0.03  # rotor command kept this far inside its range by the trim [rad or -]
 ALLOCATION_PULL = 1e-3  # weight of the commands' pull to mid-range against the residual [1/s^2]
-POLISH_ITERATIONS = 3  # plain Newton steps after the bounded allocation
+POLISH_ITERATIONS = 8  # plain Newton steps after the bounded allocation
 
 
 class RpmLoop(NamedTuple):
