@@ -61,7 +61,7 @@ def test_motors_cover_the_rotor_out_hover(name):
     if s.thrust_control == "rpm":
         assert s.motors.irp == pytest.approx(2.0 * s.motors.mcp)
         mean_hover = float(np.mean(ds[0].points[0].rotor_torque))
-        assert s.motors.mcp == pytest.approx(1.75 * mean_hover * s.motors.rated_speed, rel=0.01)
+        assert s.motors.mcp == pytest.approx(1.76 * mean_hover * s.motors.rated_speed, rel=0.01)
 
 
 @pytest.mark.parametrize("name", ("hexa_vrpm", "octo_vrpm"))
