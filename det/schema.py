@@ -14,8 +14,8 @@ def _f(name: str, typ: pa.DataType, unit: str, doc: str) -> pa.Field:
 # Per-branch metrics kept as running minima/maxima in the simulator's carry (after the first
 # fault of the branch, or over the whole flight for the nominal branch).
 METRICS: tuple[tuple[str, str, str], ...] = (
-    ("min_rotor_speed_ratio", "-", "lowest rotor speed over its nominal, any rotor"),
-    ("max_rotor_speed_ratio", "-", "highest rotor speed over its nominal, any rotor"),
+    ("min_rotor_speed_ratio", "-", "lowest rotor speed over its floor (nominal; variable RPM: lowest commanded speed), rotors meant to turn"),
+    ("max_rotor_speed_ratio", "-", "highest rotor speed over its floor, rotors meant to turn"),
     ("max_attitude", "rad", "largest |roll| or |pitch| excursion"),
     ("max_rate", "rad/s", "largest body angular rate magnitude"),
     ("max_altitude_loss", "m", "largest drop below the altitude at the first fault, while airborne"),

@@ -15,6 +15,8 @@ from sim_jax.mission import PHASE_CODE, Kind, MissionArrays
 CONTINUE, DIVERT, LAND_NOW = 0, 1, 2
 MITIGATIONS = ("continue", "divert", "land_now")
 BRAKE_FRACTION = 0.25  # planned decelerations (approach, descent profile) use this share of the limit, for margin
+LAND_BACK_DISTANCE = 150.0  # [m] EST: a divert this close to a vertiport, and low, lands back on it
+LAND_BACK_HEIGHT = 60.0  # [m] EST: ~200 ft, the height a rejected takeoff still lands back from
 
 
 class GuidanceParams(NamedTuple):
@@ -88,14 +90,19 @@ def _nominal(gp: GuidanceParams, gs: GuidanceState, x, h, vx, climb, t, contact)
 
 
 def divert_goal(gp: GuidanceParams, gs: GuidanceState, x, h):
-    """Vertiport [m] a divert flies to: the nearest one ahead that can be reached on a normal
-    descent profile (so no steep low-speed descent, where a rotor meets its vortex ring state);
-    the leg's destination if the nominal plan is already descending to it; else the farthest."""
+    """Vertiport [m] a divert flies to: the one it is still over, low, after takeoff (a rejected
+    takeoff lands back); else the nearest one ahead that can be reached on a normal descent
+    profile (so no steep low-speed descent, where a rotor meets its vortex ring state); the
+    leg's destination if the nominal plan is already descending to it; else the farthest."""
     m = gp.mission
     need = descent_distance(jnp.max(m.speed), h - m.h[0], jnp.max(m.rate), BRAKE_FRACTION * gp.accel)
     ports = m.vertiports
     ok = ports >= x + need
     goal = jnp.where(jnp.any(ok), jnp.min(jnp.where(ok, ports, jnp.inf)), jnp.max(ports))
+    # still over the pad just left (takeoff, first hover, start of the climb): land back on it
+    gap = jnp.abs(ports - x)
+    back = (jnp.min(gap) < LAND_BACK_DISTANCE) & (h < LAND_BACK_HEIGHT)
+    goal = jnp.where(back, ports[jnp.argmin(gap)], goal)
     return jnp.where(m.kind[gs.seg] >= Kind.DESCENT, m.x_dest[gs.seg], goal)
 
 

@@ -107,20 +107,26 @@ POWERTRAINS: dict[str, Powertrain] = {
 class ThrustControl(NamedTuple):
     """How rotor commands act: rotor_inputs(control params, command (n,), omega_nominal) ->
     (collective (n,) [rad], rotor speed reference (n,) or () [rad/s]); feedback(mech, rotor
-    nodes, powertrain state) -> the regulated states beyond controller.regulated_state."""
+    nodes, powertrain state) -> the regulated states beyond controller.regulated_state;
+    speed_floor(control params, omega_nominal) -> () the speed [rad/s] a rotor that still
+    works never falls below, against which the rotor-speed metrics are taken."""
 
     rotor_inputs: Callable
     feedback: Callable
+    speed_floor: Callable
 
 
 THRUST_CONTROLS: dict[str, ThrustControl] = {
-    "collective": ThrustControl(lambda cp, cmd, om: (cmd, om), lambda m, nodes, ps: jnp.zeros(0, m.omega.dtype)),
+    "collective": ThrustControl(lambda cp, cmd, om: (cmd, om), lambda m, nodes, ps: jnp.zeros(0, m.omega.dtype),
+                                lambda cp, om: om),
     "rpm": ThrustControl(lambda cp, cmd, om: (cp.fixed_pitch, cmd * om),
-                         lambda m, nodes, ps: jnp.concatenate([m.omega[nodes], ps.speed.integ])),
+                         lambda m, nodes, ps: jnp.concatenate([m.omega[nodes], ps.speed.integ]),
+                         lambda cp, om: cp.cmd_min * om),
 }
-"""Stages by VehicleConfig.thrust_control: collective pitch at a governed rotor speed, or fixed
-pitch with each rotor's speed reference commanded (variable RPM; its speed loop and rotor speed
-are states of the LQI, sim_jax.trim)."""
+"""Stages by VehicleConfig.thrust_control: collective pitch at a governed rotor speed (its
+nominal speed is the floor), or fixed pitch with each rotor's speed reference commanded
+(variable RPM; its speed loop and rotor speed are states of the LQI, sim_jax.trim; the lowest
+speed the controller may command is the floor: slower, the rotor no longer obeys)."""
 
 ROTOR_LOSS = ((Component.MOTOR, Effect.NO_TORQUE), (Component.MOTOR, Effect.SHORT_CIRCUIT_1))
 """Drive faults that leave its shaft without torque for good (short_circuit_1: after the trip)."""
@@ -231,10 +237,10 @@ def step(cfg: VehicleConfig, p: VehicleParams, s: VehicleState, f: FaultSet):
 
     omega_rotor = mech.omega[rotor_nodes]
     p_mcp, p_max = stage.ratings(p.power)
-    # rotor speed against what is asked of it (nominal, or the rpm reference), over the rotors
-    # still meant to turn: a lost or switched-off rotor is judged by what the vehicle does
+    # rotor speed over its floor (nominal, or the lowest rpm command), over the rotors still
+    # meant to turn: a lost or switched-off rotor is judged by what the vehicle does
     meant = ~(lost | p.control.rotor_off[config])
-    speed_ratio = omega_rotor / jnp.maximum(omega_ref, 0.05 * dp.omega_nominal)
+    speed_ratio = omega_rotor / thrust.speed_floor(p.control, dp.omega_nominal)
     sample = metrics.Sample(
         rotor_speed_ratio=jnp.where(meant, speed_ratio, 1.0),
         attitude=attitude,
