@@ -128,6 +128,7 @@ def run_catalog(args: argparse.Namespace) -> int:
                 "latency_s": m.latency_s,
                 "beta": m.beta,
                 "severity": m.severity,
+                "error_factor": m.error_factor,
             }
             for m in cat.modes
         ]
@@ -154,6 +155,12 @@ def run_catalog(args: argparse.Namespace) -> int:
         "\ncriticality (MIL-STD-1629A: Cm = beta alpha lambda t, Cr = sum of Cm per item and severity)"
     )
     print(crit.to_string(index=False))
+    print("\nrates and their sources (EF: lognormal error factor, 95th / 50th percentile)")
+    for r in cat.criticality.itertuples():
+        print(
+            f"  {r.failure_mode_id}: {r.lambda_item_per_h * r.alpha:.4g} /h "
+            f"({r.rate_basis.replace('_', ' ')}), EF {r.error_factor:g}: {r.data_source}"
+        )
     if cat.fault_tree is not None:
         tree = cat.fault_tree
         p = TreeBDD(tree).probability(tree.probabilities())

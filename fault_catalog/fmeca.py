@@ -9,7 +9,17 @@ unique, and every ``component`` / ``sim_effect`` exists on the vehicle.
 Units: ``lambda_item_per_h`` [1/h], ``t_op_h`` [h], ``duration_s`` and
 ``detection_latency_s`` [s]. A ``component`` is a slot name (``motor3``, ``battery``) or a
 glob pattern over slot names (``motor*``): one :class:`FaultMode` per matching slot, each at
-rate lambda_item alpha (the item is one unit of that kind).
+rate lambda_item alpha per flight hour (the item is one unit of that kind).
+
+Optional columns (docs/formats.md):
+
+- ``rate_basis``: ``flight_hour`` (default, as before) or ``operating_hour``. An operating-hour
+  rate lambda_op becomes the flight-hour rate lambda_op t_op / T_flight, with T_flight the
+  worksheet's longest ``t_op_h`` (a part that runs the whole flight); Cm keeps
+  beta alpha lambda t_op, which is lambda_op's own convention (MIL-STD-1629A, MIL-HDBK-217F).
+- ``error_factor``: lognormal EF = 95th / 50th percentile = exp(1.645 sigma), the convention
+  of NUREG/CR-6823; the catalog rate is the median. Empty: :data:`EF_ESTIMATE` when
+  ``data_source`` starts with ``ESTIMATE``, else :data:`EF_SOURCED` (a handbook or report figure).
 """
 
 from __future__ import annotations
@@ -54,6 +64,10 @@ COLUMNS = (
     "fta_basic_event_id",
     "data_source",
 )
+OPTIONAL_COLUMNS = ("error_factor", "rate_basis")
+RATE_BASES = ("flight_hour", "operating_hour")
+EF_SOURCED = 3.0  # default error factor of a rate from a handbook or report
+EF_ESTIMATE = 10.0  # default error factor of an ESTIMATE
 SEVERITIES = ("I", "II", "III", "IV")  # catastrophic, critical, marginal, minor
 PHASES = frozenset(
     {
@@ -160,7 +174,7 @@ def _phases(row: Row) -> frozenset[str] | None:
 
 def _record(row: Row, inv: dict[Component, int]) -> dict:
     """The checked, typed cells of one FMECA row plus its slots and effect."""
-    rec = {c: row.text(c, required=False) for c in COLUMNS}
+    rec = {c: row.text(c, required=False) for c in COLUMNS + OPTIONAL_COLUMNS}
     for c in ("item_id", "failure_mode_id", "failure_mode", "end_effect", "data_source"):
         rec[c] = row.text(c)
     sev = row.text("severity_class").upper()
@@ -171,6 +185,13 @@ def _record(row: Row, inv: dict[Component, int]) -> dict:
     rec["alpha"] = row.number("alpha", 0.0, 1.0)
     rec["beta"] = row.number("beta", 0.0, 1.0)
     rec["t_op_h"] = row.number("t_op_h", lo=0.0)
+    estimate = rec["data_source"].upper().startswith("ESTIMATE")
+    rec["error_factor"] = row.number(
+        "error_factor", lo=1.0, default=EF_ESTIMATE if estimate else EF_SOURCED
+    )
+    rec["rate_basis"] = row.text("rate_basis", required=False).lower() or "flight_hour"
+    if rec["rate_basis"] not in RATE_BASES:
+        raise row.error("rate_basis", f"{rec['rate_basis']!r} is not one of {'|'.join(RATE_BASES)}")
     slots = _slots(row, inv)
     effect = _effect(row, slots[0][0])
     rec["magnitude"] = _magnitude(row, effect)
@@ -188,7 +209,7 @@ def _record(row: Row, inv: dict[Component, int]) -> dict:
 def read_fmeca(path: str | Path, inv: dict[Component, int]) -> list[dict]:
     """Checked FMECA records of a worksheet (see module docstring for the checks)."""
     records, seen = [], {}
-    for row in read_rows(path, COLUMNS):
+    for row in read_rows(path, COLUMNS, OPTIONAL_COLUMNS):
         rec = _record(row, inv)
         fm = rec["failure_mode_id"]
         if fm in seen:
@@ -228,15 +249,25 @@ def _check_alpha(file: str, records: list[dict]) -> None:
 def criticality_table(records: list[dict]) -> pd.DataFrame:
     """One row per failure mode: the worksheet's columns plus ``Cm`` and ``Cr`` (the item
     criticality of the mode's item and severity class), in worksheet order."""
-    df = pd.DataFrame([{c: r[c] for c in COLUMNS} for r in records])
+    df = pd.DataFrame([{c: r[c] for c in COLUMNS + OPTIONAL_COLUMNS} for r in records])
     df["Cm"] = df["beta"] * df["alpha"] * df["lambda_item_per_h"] * df["t_op_h"]
     df["Cr"] = df.groupby(["item_id", "severity_class"])["Cm"].transform("sum")
     return df
 
 
+def flight_hour_rate(record: dict, flight_h: float) -> float:
+    """Rate of the record's mode per flight hour [1/FH]: lambda_item alpha, times
+    t_op_h / flight_h [-] for an operating-hour rate."""
+    rate = record["lambda_item_per_h"] * record["alpha"]
+    if record["rate_basis"] == "operating_hour":
+        rate *= record["t_op_h"] / flight_h if flight_h > 0 else 0.0
+    return rate
+
+
 def fault_modes(records: list[dict]) -> tuple[FaultMode, ...]:
-    """One FaultMode per failure mode and slot; ids ``FM`` or ``FM/slot`` for patterns."""
-    modes = []
+    """One FaultMode per failure mode and slot; ids ``FM`` or ``FM/slot`` for patterns. The
+    slots of one row share its uncertain rate (``rate_id`` = the row's failure mode id)."""
+    modes, flight_h = [], max(r["t_op_h"] for r in records)
     for r in records:
         many = len(r["_slots"]) > 1
         for comp, slot in r["_slots"]:
@@ -245,7 +276,7 @@ def fault_modes(records: list[dict]) -> tuple[FaultMode, ...]:
                 comp,
                 slot,
                 r["_effect"],
-                r["lambda_item_per_h"] * r["alpha"],
+                flight_hour_rate(r, flight_h),
                 r["magnitude"],
                 r["duration_s"],
                 r["detection_latency_s"],
@@ -253,6 +284,8 @@ def fault_modes(records: list[dict]) -> tuple[FaultMode, ...]:
                 r["beta"],
                 r["severity_class"],
                 r["data_source"],
+                r["error_factor"],
+                r["failure_mode_id"],
             )
             if many:
                 mode = replace(mode, mode_id=f"{r['failure_mode_id']}/{mode.slot_label}")

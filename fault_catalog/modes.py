@@ -28,6 +28,13 @@ class FaultMode:
     beta: float | None = None  # FMECA conditional probability of the end effect, if given
     severity: str | None = None  # FMECA severity class I..IV, if given
     source: str = ""  # where the rate comes from
+    error_factor: float = 1.0  # lognormal EF of the rate (95th / 50th percentile); 1 = exact
+    rate_id: str = ""  # the uncertain rate this mode's is (FMECA row, shared by its slots); "" = mode_id
+
+    @property
+    def rate_key(self) -> str:
+        """Id of the uncertain rate: modes with one key share one sampled rate."""
+        return self.rate_id or self.mode_id
 
     @property
     def slot_label(self) -> str:

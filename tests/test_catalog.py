@@ -142,6 +142,73 @@ FMECA_CASES = [  # (rows, line, column, words)
 ]
 
 
+EXTRA = ("error_factor", "rate_basis")
+EXTRA_HEADER = ",".join(COLUMNS + EXTRA) + "\n"
+
+
+def extra_row(error_factor: str = "", rate_basis: str = "", **cells) -> str:
+    return row(**cells).rstrip("\n") + f",{error_factor},{rate_basis}\n"
+
+
+def test_error_factor_defaults_and_operating_hour_rates(tmp_path):
+    text = EXTRA_HEADER + "".join(
+        [
+            extra_row(failure_mode_id="EST", data_source="ESTIMATE: guess", component="motor1"),
+            extra_row(item_id="B", failure_mode_id="SRC", data_source="handbook", component="motor2"),
+            extra_row(item_id="C", failure_mode_id="SET", error_factor="5", component="motor3"),
+            extra_row(
+                item_id="D", failure_mode_id="OP", rate_basis="operating_hour", t_op_h="0.5",
+                component="motor4",
+            ),
+        ]
+    )
+    cat = load_catalog(write(tmp_path / "f.csv", text), "quad_electric")
+    ef = {m.mode_id: m.error_factor for m in cat.modes}
+    assert ef == {"EST": 10.0, "SRC": 3.0, "SET": 5.0, "OP": 3.0}
+    # flight 2 h (the longest t_op_h); the part runs 0.5 h of it: 1e-4 /op-h -> 2.5e-5 /FH
+    assert cat.mode("OP").rate_per_h == pytest.approx(1e-4 * 0.5 / 2.0, rel=1e-12)
+    assert cat.mode("SRC").rate_per_h == 1e-4 and cat.mode("SRC").rate_key == "SRC"
+    crit = cat.criticality.set_index("failure_mode_id")
+    assert crit.loc["OP", "Cm"] == pytest.approx(0.5 * 1e-4 * 0.5)  # beta alpha lambda_op t_op
+
+
+@pytest.mark.parametrize(
+    "cells,column,words",
+    [
+        (dict(error_factor="0.5"), "error_factor", "outside [1, inf]"),
+        (dict(error_factor="x"), "error_factor", "not a number"),
+        (dict(rate_basis="per_day"), "rate_basis", "not one of flight_hour|operating_hour"),
+    ],
+)
+def test_bad_optional_columns(tmp_path, capsys, cells, column, words):
+    path = write(tmp_path / "f.csv", EXTRA_HEADER + extra_row(**cells))
+    with pytest.raises(InputError) as err:
+        load_catalog(path, "quad_electric")
+    assert (err.value.line, err.value.column) == (2, column) and words in err.value.message
+    assert main(["catalog", path]) == 2
+
+
+def test_catalog_lists_rates_with_sources_and_error_factors(capsys):
+    fmeca, _ = default_paths("quad_electric")
+    assert main(["catalog", str(fmeca)]) == 0
+    out = capsys.readouterr().out
+    assert "ED-NT-ESC: 2.036e-05 /h (flight hour), EF 10: Motor controller (ESC) 47.5e-6 /h" in out
+    assert "BAT-COOL: 2.793e-05 /h (flight hour), EF 10: Darmstadt et al." in out
+    assert "RSH-BRK: 1e-06 /h (flight hour), EF 10: ESTIMATE" in out
+
+
+def test_default_drive_rate_is_motor_plus_esc_plus_contactor():
+    """README: the electric drive item is motor (92.4e-6) + ESC (47.5e-6) + contactor (13.2e-6)."""
+    crit = load_default_catalog("quad_electric").criticality
+    drive = crit[crit.item_id == "ED"]
+    rate = drive.lambda_item_per_h * drive.alpha
+    part = drive.data_source.str.split(":").str[0].str[:10]
+    by_part = rate.groupby(part).sum()
+    assert by_part["Darmstadt "] == pytest.approx(92.4e-6, rel=1e-9)
+    assert by_part["Motor cont"] == pytest.approx(47.5e-6, rel=1e-9)
+    assert by_part["MIL-HDBK-2"] == pytest.approx(22e-6 * 0.6, rel=1e-9)
+
+
 @pytest.mark.parametrize("rows,line,column,words", FMECA_CASES)
 def test_fmeca_errors(tmp_path, capsys, rows, line, column, words):
     path = write(tmp_path / "f.csv", HEADER + rows)
