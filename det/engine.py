@@ -34,7 +34,8 @@ from det.simulator import RunResult, Simulator
 from det.study import Study, dump_study, select_modes
 from det.summary import summary_table
 from det.tree import Plan, Window, eligible, mission_grid, plan_children, windows_after
-from fault_catalog.modes import FaultMode, merge_equivalent
+from det.uncertainty import rate_uncertainty
+from fault_catalog.modes import FaultMode, equivalence_groups, merged
 from sim_jax.faults import fault_set, stack
 
 SURVIVORS = (Outcome.MINOR, Outcome.MAJOR, Outcome.CRITICAL)
@@ -68,7 +69,8 @@ class _Ctx:
 
     study: Study
     sim: Simulator
-    modes: list[FaultMode]
+    modes: list[FaultMode]  # flown: equivalent catalog modes merged
+    groups: list[list[FaultMode]]  # the catalog modes behind each flown mode
     grid: list[Window]
     treedef: Any
     k: int  # fault events per branch (the simulator's K)
@@ -112,13 +114,14 @@ def _context(study: Study, sim: Simulator, catalog_modes: list[FaultMode]) -> _C
             "branching.max_depth",
             f"the simulator carries {k} fault events per branch, fewer than {b.max_depth}",
         )
-    modes = merge_equivalent(select_modes(catalog_modes, study.faults))
-    if catalog_modes and not modes:
+    groups = equivalence_groups(select_modes(catalog_modes, study.faults))
+    if catalog_modes and not groups:
         raise study.error("faults", "include/exclude leave no fault mode of the catalog")
     return _Ctx(
         study,
         sim,
-        modes,
+        [merged(g) for g in groups],
+        groups,
         grid,
         jax.tree_util.tree_structure(sim.initial_state()),
         k,
@@ -278,7 +281,8 @@ def _resume_key(study: Study) -> str:
     """What must not change between an interrupted run and its resume: the study, except
     where the results go and how many devices fly the batches."""
     run = dataclasses.replace(study.run, devices=1, out_dir=None)
-    return dump_study(dataclasses.replace(study, run=run)).split("\n", 1)[1]
+    fixed = dataclasses.replace(study, run=run, uncertainty=type(study.uncertainty)())
+    return dump_study(fixed).split("\n", 1)[1]
 
 
 def run_study(
@@ -412,6 +416,37 @@ def _events(done: _Done) -> pa.Table:
     return pa.Table.from_pylist(rows, schema=results.schema.EVENTS)
 
 
+def _modes(ctx: _Ctx) -> pa.Table:
+    """The catalog modes the tree was flown for, each with the flown (merged) mode it is in."""
+    rows = [
+        {
+            "mode_id": m.mode_id,
+            "flown_mode_id": flown.mode_id,
+            "slot": m.slot_label,
+            "label": m.label,
+            "phases": None if m.phases is None else sorted(m.phases),
+            "rate_id": m.rate_key,
+            "rate_per_h": m.rate_per_h,
+            "error_factor": m.error_factor,
+            "source": m.source,
+        }
+        for flown, group in zip(ctx.modes, ctx.groups)
+        for m in group
+    ]
+    return pa.Table.from_pylist(rows, schema=results.schema.MODES)
+
+
+def _exposure(done: _Done) -> pa.Table:
+    """The windows each planned branch's children were planned over (det.uncertainty)."""
+    rows = [
+        {"branch_id": nd.branch_id, "window": i, "phase": w.phase, "t_start": w.a, "t_end": w.b}
+        for nd, plan in zip(done.nodes, done.plans)
+        if plan is not None
+        for i, w in enumerate(plan.windows)
+    ]
+    return pa.Table.from_pylist(rows, schema=results.schema.EXPOSURE)
+
+
 def _versions() -> dict[str, str]:
     return {
         "python": platform.python_version(),
@@ -479,11 +514,27 @@ def _write(ctx: _Ctx, out: Path, text: str, done: _Done, resumed: bool, wall_s: 
     results.write_parquet(out / "branches.parquet", _branches(done, res, leaf))
     results.write_parquet(out / "events.parquet", _events(done))
     results.write_parquet(out / "summary.parquet", summary)
+    results.write_parquet(out / "modes.parquet", _modes(ctx))
+    results.write_parquet(out / "exposure.parquet", _exposure(done))
     results.write_text(out / "study.toml", text)
     manifest = {**_described(ctx.sim), **_manifest(ctx, done, res, leaf, pruned, total)}
+    manifest.update(_uncertainty(ctx, out))
     results.write_json(
         out / "manifest.json", {**manifest, "resumed": resumed, "wall_time_s": wall_s}
     )
+
+
+def _uncertainty(ctx: _Ctx, out: Path) -> dict:
+    """Rate-uncertainty tables of the finished tree when the study asks for samples; the
+    manifest entries saying how many and how long they took."""
+    n = ctx.study.uncertainty.rate_samples
+    if not n:
+        return {}
+    t0 = time.perf_counter()
+    bands, ranking = rate_uncertainty(out, n, ctx.study.study.seed, ctx.sim.mission_time_s)
+    results.write_parquet(out / "uncertainty.parquet", bands)
+    results.write_parquet(out / "uncertainty_importance.parquet", ranking)
+    return {"rate_samples": n, "uncertainty_wall_s": time.perf_counter() - t0}
 
 
 def _described(sim: Simulator) -> dict:

@@ -3,6 +3,8 @@
 Layout of ``out_dir``::
 
     branches.parquet events.parquet summary.parquet   final tables (det.schema, + leaf_probability)
+    modes.parquet exposure.parquet                    modes flown and planned windows (det.uncertainty)
+    uncertainty.parquet uncertainty_importance.parquet rate-uncertainty bands ([uncertainty])
     timeseries/nominal.parquet, branch_NNNNNN.parquet decimated trajectories (nominal, recorded)
     static_dynamic.parquet fta.json                   FMECA / fault tree beside it (det.static_dynamic)
     study.toml manifest.json                          resolved study; versions, timing, completeness
@@ -49,6 +51,10 @@ FINAL_FILES = (
     "branches.parquet",
     "events.parquet",
     "summary.parquet",
+    "modes.parquet",
+    "exposure.parquet",
+    "uncertainty.parquet",
+    "uncertainty_importance.parquet",
     "study.toml",
     "static_dynamic.parquet",
     "fta.json",

@@ -73,3 +73,60 @@ SUMMARY = pa.schema(
         _f("top_contributors", pa.list_(pa.string()), "-", "fault modes with the largest share"),
     ]
 )
+
+MODES = pa.schema(
+    [
+        _f("mode_id", pa.string(), "-", "catalog fault mode (after the study's include/exclude)"),
+        _f("flown_mode_id", pa.string(), "-", "mode the tree flew for it: equivalent modes merged with '+'"),
+        _f("slot", pa.string(), "-", "component slot, e.g. motor1"),
+        _f("label", pa.string(), "-", "`slot.effect`"),
+        _f("phases", pa.list_(pa.string()), "-", "mission phases it applies to; null = all"),
+        _f("rate_id", pa.string(), "-", "uncertain rate it shares (the FMECA row: its slots share one)"),
+        _f("rate_per_h", pa.float64(), "1/FH", "catalog rate (the median of its lognormal)"),
+        _f("error_factor", pa.float64(), "-", "lognormal error factor, 95th / 50th percentile"),
+        _f("source", pa.string(), "-", "where the rate comes from"),
+    ]
+)
+
+EXPOSURE = pa.schema(
+    [
+        _f("branch_id", pa.int64(), "-", "branch whose children were planned over this window"),
+        _f("window", pa.int32(), "-", "position in the branch's exposure, in time order"),
+        _f("phase", pa.string(), "-", "mission phase of the window"),
+        _f("t_start", pa.float64(), "s", "window start (the first one starts at the branch's last fault)"),
+        _f("t_end", pa.float64(), "s", "window end"),
+    ]
+)
+
+UNCERTAINTY = pa.schema(
+    [
+        _f("outcome", pa.string(), "-", "outcome class, or `pruned`"),
+        _f("n_samples", pa.int64(), "-", "rate samples"),
+        *(
+            _f(f"{stat}_{per}", pa.float64(), unit, f"{what} over the rate samples, {doc}")
+            for per, unit, doc in (
+                ("per_flight", "1/flight", "probability per flight"),
+                ("per_fh", "1/FH", "per flight hour"),
+            )
+            for stat, what in (
+                ("mean", "mean"),
+                ("p05", "5th percentile"),
+                ("p50", "median"),
+                ("p95", "95th percentile"),
+            )
+        ),
+        _f("target_per_fh", pa.float64(), "1/FH", "certification target of the severity band"),
+        _f("probability_meets_target", pa.float64(), "-", "fraction of samples with per_fh <= target"),
+    ]
+)
+
+RATE_IMPORTANCE = pa.schema(
+    [
+        _f("rate_id", pa.string(), "-", "uncertain rate (FMECA row)"),
+        _f("labels", pa.list_(pa.string()), "-", "`slot.effect` of the modes sharing it"),
+        _f("rate_per_h", pa.float64(), "1/FH", "median rate of one of its modes (per slot)"),
+        _f("error_factor", pa.float64(), "-", "lognormal error factor"),
+        _f("importance", pa.float64(), "-", "corr(ln P_catastrophic, ln rate)^2: variance share of ln P explained"),
+        _f("rank", pa.int64(), "-", "1 = most important"),
+    ]
+)

@@ -80,6 +80,11 @@ class RunSpec:
 
 
 @dataclass(frozen=True)
+class UncertaintySpec:
+    rate_samples: int = 0  # lognormal rate samples re-weighting the flown tree (det.uncertainty); 0 = off
+
+
+@dataclass(frozen=True)
 class Study:
     path: Path  # the study file (resolved)
     study: StudyInfo
@@ -89,6 +94,7 @@ class Study:
     branching: BranchingSpec = BranchingSpec()
     outcomes: Thresholds = Thresholds()
     run: RunSpec = RunSpec()
+    uncertainty: UncertaintySpec = UncertaintySpec()
 
     def error(self, key: str, what: str) -> StudyError:
         """A StudyError for ``key`` (dotted, e.g. ``branching.phase_intervals.cruise``)."""
@@ -209,6 +215,7 @@ _KEYS: dict[str, dict[str, tuple[str, Any]]] = {
         "dt": ("dt", _float(0.0, 0.2, open_lo=True)),
         "slots": ("slots", _int(8, 1 << 16)),
     },
+    "uncertainty": {"rate_samples": ("rate_samples", _int(0, 1_000_000))},
 }
 _CLASSES = {
     "study": StudyInfo,
@@ -218,6 +225,7 @@ _CLASSES = {
     "branching": BranchingSpec,
     "outcomes": Thresholds,
     "run": RunSpec,
+    "uncertainty": UncertaintySpec,
 }
 _REQUIRED = ("study", "vehicle", "mission")
 

@@ -60,6 +60,7 @@ class Plan:
     children: tuple[Child, ...]
     leaf: float  # P(no further fault before the end of exposure | parent)
     pruned: float  # P(a further fault whose absolute probability is below the cutoff | parent)
+    windows: tuple[Window, ...] = ()  # the exposure planned over (Child.index points into it)
 
 
 def mission_grid(
@@ -109,7 +110,7 @@ def plan_children(
     """Children of a branch over its exposure ``windows`` (from :func:`windows_after`) among
     ``modes`` (already :func:`eligible`), in window order then mode order."""
     if not windows or not modes:
-        return Plan((), 1.0, 0.0)
+        return Plan((), 1.0, 0.0, tuple(windows))
     by_phase = {
         ph: np.array([_rate_per_s(m, ph) for m in modes]) for ph in {w.phase for w in windows}
     }
@@ -126,4 +127,4 @@ def plan_children(
         Child(modes[j], windows[i], i, float(p[i, j])) for i, j in zip(*np.nonzero(kept))
     )
     pruned = math.fsum(p[(rate > 0) & ~kept].tolist())
-    return Plan(children, math.exp(-h_end[-1]), pruned)
+    return Plan(children, math.exp(-h_end[-1]), pruned, tuple(windows))

@@ -52,28 +52,35 @@ class FaultMode:
         )
 
 
-def merge_equivalent(modes: list[FaultMode] | tuple[FaultMode, ...]) -> list[FaultMode]:
-    """Merge modes the simulator cannot tell apart (same slot, effect, magnitude, duration,
-    latency and phases: e.g. one effect from several causes, the paper's Table 3) into one mode
-    whose rate is their sum and whose id joins theirs with '+'.
-
-    Competing exponential modes with one effect are exactly one mode of the summed rate for
-    every outcome probability, so the tree is flown once per effect instead of once per cause.
-    Order: first appearance.
-    """
+def equivalence_groups(modes: list[FaultMode] | tuple[FaultMode, ...]) -> list[list[FaultMode]]:
+    """Modes the simulator cannot tell apart (same slot, effect, magnitude, duration, latency
+    and phases: e.g. one effect from several causes, the paper's Table 3), grouped in order of
+    first appearance."""
     groups: dict[tuple, list[FaultMode]] = {}
     for m in modes:
         key = (m.component, m.slot, m.effect, m.magnitude, m.duration_s, m.latency_s, m.phases)
         groups.setdefault(key, []).append(m)
-    out = []
-    for ms in groups.values():
-        if len(ms) == 1:
-            out.append(ms[0])
-            continue
-        out.append(FaultMode(
-            mode_id="+".join(m.mode_id for m in ms), component=ms[0].component, slot=ms[0].slot,
-            effect=ms[0].effect, rate_per_h=sum(m.rate_per_h for m in ms), magnitude=ms[0].magnitude,
-            duration_s=ms[0].duration_s, latency_s=ms[0].latency_s, phases=ms[0].phases,
-            source="; ".join(dict.fromkeys(m.source for m in ms if m.source)),
-        ))
-    return out
+    return list(groups.values())
+
+
+def merged(group: list[FaultMode]) -> FaultMode:
+    """One mode standing for an :func:`equivalence_groups` group: its rate is their sum and its
+    id joins theirs with '+' (a group of one is that mode)."""
+    if len(group) == 1:
+        return group[0]
+    first = group[0]
+    return FaultMode(
+        mode_id="+".join(m.mode_id for m in group), component=first.component, slot=first.slot,
+        effect=first.effect, rate_per_h=sum(m.rate_per_h for m in group), magnitude=first.magnitude,
+        duration_s=first.duration_s, latency_s=first.latency_s, phases=first.phases,
+        source="; ".join(dict.fromkeys(m.source for m in group if m.source)),
+    )
+
+
+def merge_equivalent(modes: list[FaultMode] | tuple[FaultMode, ...]) -> list[FaultMode]:
+    """Merge equivalent modes (:func:`equivalence_groups`) into one :func:`merged` mode each.
+
+    Competing exponential modes with one effect are exactly one mode of the summed rate for
+    every outcome probability, so the tree is flown once per effect instead of once per cause.
+    """
+    return [merged(g) for g in equivalence_groups(modes)]

@@ -1,0 +1,230 @@
+"""Rate uncertainty on a flown tree (``[uncertainty] rate_samples``): the tree re-weighted, not re-flown.
+
+A branch's outcome does not depend on the rates, only its probability does, so each rate sample
+recomputes the probabilities of the finished run's branches with det.tree's formulas.
+
+Rates. Uncertain rate k (an FMECA row; its slots share it) is lognormal with median lambda~_k
+(the catalog rate) and error factor EF_k = 95th / 50th percentile (NUREG/CR-6823):
+
+    ln lambda_k = ln lambda~_k + sigma_k Z_k,   sigma_k = ln EF_k / z_95,   Z_k ~ N(0, 1) iid
+
+drawn with numpy's default_rng(study seed). Catalog mode o of rate k(o) has rate
+lambda_o exp(sigma_k Z_k), and a flown mode m (equivalent modes merged) the sum over its members.
+
+Tree. Branch b's children were planned over its exposure windows j (phase q_j, length D_j [s])
+among its eligible modes E_b (no failed slot on its path). With the rates per second:
+
+    Lambda_j = sum_{m in E_b applying in q_j} lambda_m / 3600
+    H_j = sum_{i < j} Lambda_i D_i,     w_j = exp(-H_j) * -expm1(-Lambda_j D_j)
+    p_c = lambda_m / 3600 / Lambda_j * w_j           (child c: mode m in window j of b)
+    P_c = P_b p_c,  P_root = 1
+    leaf_b = P_b exp(-H_end(b))  (planned b),  P_b  (absorbed, or at max depth)
+    pruned = sum_b P_b (sum_j w_j - sum_{c of b} p_c)
+
+so the leaves and the pruned mass of every sample sum to one. Class k per flight: the sum of its
+leaves; per flight hour: that over the mission hours T_h.
+
+Output per class over the samples: mean, 5th / 50th / 95th percentiles (numpy linear
+interpolation), and the fraction of samples meeting the class's target per flight hour.
+Uncertainty importance of rate k for the catastrophic class: corr(ln P_cat, Z_k)^2, the share of
+the variance of ln P_cat that a linear fit on ln lambda_k alone explains (the Z_k are
+independent, so the shares add up to the R^2 of the joint linear fit, at most 1).
+
+Work is vectorized over a chunk of samples at a time (arrays of chunk x branches).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from det import schema
+from det.outcomes import TARGET_PER_FH, Outcome
+from det.tree import SECONDS_PER_HOUR
+
+Z95 = 1.6448536269514722  # standard normal 95th percentile
+CHUNK_ELEMENTS = 4_000_000  # samples x (branches or windows) per chunk
+
+
+@dataclass(frozen=True)
+class Tree:
+    """A finished run's tree as index arrays (rows of branches.parquet in branch-id order)."""
+
+    rate_ids: list[str]  # uncertain rates, first appearance in modes.parquet
+    sigma: np.ndarray  # (K,) lognormal sigma of each rate
+    rate_of: np.ndarray  # (O,) rate index of each catalog mode
+    median: np.ndarray  # (O,) catalog rate [1/h]
+    members: np.ndarray  # (O, M) 1 where catalog mode o is a member of flown mode m
+    allowed: np.ndarray  # (C, M) 1 where flown mode m counts in exposure kind c (phase, failed slots)
+    planned: np.ndarray  # (P,) branch rows that were planned
+    kind: np.ndarray  # (P, W) exposure kind of each window (pad: a kind with no mode)
+    duration: np.ndarray  # (P, W) window length [s] (pad: 0)
+    child: np.ndarray  # (Nc,) branch rows with a parent, in depth order
+    parent: np.ndarray  # (Nc,) their parents' branch rows
+    parent_plan: np.ndarray  # (Nc,) their parents' positions in ``planned``
+    window: np.ndarray  # (Nc,) window of the parent's exposure they start in
+    mode: np.ndarray  # (Nc,) flown mode they fly
+    depth: np.ndarray  # (Nc,) their depths
+    outcome: np.ndarray  # (N,) outcome names
+
+
+def _read(out: Path, name: str):
+    return pq.read_table(out / name).to_pandas()
+
+
+def load_tree(out: Path) -> Tree:
+    """The tree of run folder ``out`` (branches, events, modes and exposure tables)."""
+    b = _read(out, "branches.parquet").sort_values("branch_id").reset_index(drop=True)
+    modes, exposure = _read(out, "modes.parquet"), _read(out, "exposure.parquet")
+    events = _read(out, "events.parquet").set_index("branch_id")
+    row = {int(i): r for r, i in enumerate(b.branch_id)}
+    rate_ids = list(dict.fromkeys(modes.rate_id))
+    flown = list(dict.fromkeys(modes.flown_mode_id))
+    first = modes.drop_duplicates("flown_mode_id").set_index("flown_mode_id")
+    members = np.zeros((len(modes), len(flown)))
+    members[np.arange(len(modes)), [flown.index(f) for f in modes.flown_mode_id]] = 1.0
+    ef = modes.drop_duplicates("rate_id").set_index("rate_id").error_factor
+    # failed slots along each path, parents before children
+    failed: dict[int, frozenset[str]] = {0: frozenset()}
+    mode_of = {}
+    for bid, pid in zip(b.branch_id.iloc[1:], b.parent_id.iloc[1:]):
+        mode_of[bid] = flown.index(events.loc[bid, "mode_id"])
+        failed[bid] = failed[pid] | {first.slot.iloc[mode_of[bid]]}
+    kinds: dict[tuple[str, frozenset[str]], int] = {("", frozenset()): 0}  # 0: the padding kind
+    groups = exposure.sort_values(["branch_id", "window"]).groupby("branch_id", sort=True)
+    planned = np.array([row[int(bid)] for bid, _ in groups], dtype=np.int64)
+    width = max((len(g) for _, g in groups), default=1)
+    kind = np.zeros((len(planned), width), dtype=np.int64)
+    duration = np.zeros((len(planned), width))
+    start = np.full((len(planned), width), np.inf)
+    for p, (bid, g) in enumerate(groups):
+        n = len(g)
+        kind[p, :n] = [kinds.setdefault((ph, failed[bid]), len(kinds)) for ph in g.phase]
+        duration[p, :n] = g.t_end.to_numpy() - g.t_start.to_numpy()
+        start[p, :n] = g.t_start.to_numpy()
+    allowed = np.zeros((len(kinds), len(flown)))
+    for (phase, down), c in kinds.items():
+        for m, (slot, phases) in enumerate(zip(first.slot, first.phases)):
+            applies = phases is None or phase in phases
+            allowed[c, m] = float(bool(phase) and applies and slot not in down)
+    order = np.argsort(b.depth.to_numpy()[1:], kind="stable") + 1
+    plan_of = {int(r): p for p, r in enumerate(planned)}
+    parent = np.array([row[int(b.parent_id[r])] for r in order], dtype=np.int64)
+    parent_plan = np.array([plan_of[int(r)] for r in parent], dtype=np.int64)
+    t = b.t_branch.to_numpy()[order]
+    window = np.sum(start[parent_plan] <= t[:, None], axis=1) - 1
+    return Tree(
+        rate_ids,
+        np.log(ef.loc[rate_ids].to_numpy(dtype=float)) / Z95,
+        np.array([rate_ids.index(k) for k in modes.rate_id], dtype=np.int64),
+        modes.rate_per_h.to_numpy(dtype=float),
+        members,
+        allowed,
+        planned,
+        kind,
+        duration,
+        order,
+        parent,
+        parent_plan,
+        window,
+        np.array([mode_of[int(b.branch_id[r])] for r in order], dtype=np.int64),
+        b.depth.to_numpy()[order],
+        b.outcome.to_numpy(),
+    )
+
+
+def leaf_probabilities(tree: Tree, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Leaf probability of every branch (S, N) and the pruned mass (S,) for standard normal
+    draws ``z`` (S, K) of the rates (module docstring)."""
+    lam = (tree.median * np.exp(tree.sigma[tree.rate_of] * z[:, tree.rate_of])) @ tree.members
+    per_s = lam / SECONDS_PER_HOUR  # (S, M) flown mode rates [1/s]
+    total = (per_s @ tree.allowed.T)[:, tree.kind]  # (S, P, W) Lambda_j [1/s]
+    h = total * tree.duration
+    h_end = np.cumsum(h, axis=2)
+    w = np.exp(-(h_end - h)) * -np.expm1(-h)  # (S, P, W)
+    pj = (slice(None), tree.parent_plan, tree.window)
+    p = per_s[:, tree.mode] / total[pj] * w[pj]  # (S, Nc) conditional on the parent
+    n, s = len(tree.outcome), len(z)
+    absolute = np.ones((s, n))
+    for d in np.unique(tree.depth):
+        at = tree.depth == d
+        absolute[:, tree.child[at]] = absolute[:, tree.parent[at]] * p[:, at]
+    leaf = absolute.copy()
+    leaf[:, tree.planned] *= np.exp(-h_end[:, :, -1])
+    kept = np.zeros((s, len(tree.planned)))
+    np.add.at(kept, (slice(None), tree.parent_plan), p)
+    pruned = np.sum(absolute[:, tree.planned] * (w.sum(axis=2) - kept), axis=1)
+    return leaf, pruned
+
+
+def class_samples(tree: Tree, z: np.ndarray) -> dict[str, np.ndarray]:
+    """Probability per flight of every outcome class and ``pruned`` for each sample (S,)."""
+    out: dict[str, list[np.ndarray]] = {c.name.lower(): [] for c in Outcome} | {"pruned": []}
+    work = max(len(tree.outcome), tree.kind.size)
+    step = max(1, CHUNK_ELEMENTS // work)
+    for k in range(0, len(z), step):
+        leaf, pruned = leaf_probabilities(tree, z[k : k + step])
+        for c in Outcome:
+            name = c.name.lower()
+            out[name].append(leaf[:, tree.outcome == name].sum(axis=1))
+        out["pruned"].append(pruned)
+    return {k: np.concatenate(v) for k, v in out.items()}
+
+
+def importance(tree: Tree, z: np.ndarray, p_cat: np.ndarray) -> np.ndarray:
+    """corr(ln P_cat, Z_k)^2 per rate (K,); 0 for a rate without spread or a class never hit."""
+    if not np.all(p_cat > 0):
+        return np.zeros(len(tree.rate_ids))
+    y = np.log(p_cat) - np.log(p_cat).mean()
+    zc = z - z.mean(axis=0)
+    num, den = (zc * y[:, None]).sum(axis=0) ** 2, (zc**2).sum(axis=0) * (y**2).sum()
+    spread = (tree.sigma > 0) & (den > 0)
+    return np.where(spread, num / np.where(spread, den, 1.0), 0.0)
+
+
+def _band(name: str, per_flight: np.ndarray, hours: float) -> dict:
+    per_fh = per_flight / hours
+    cls = {c.name.lower(): c for c in Outcome}.get(name)
+    target = TARGET_PER_FH.get(cls)
+    row = {"outcome": name, "n_samples": len(per_flight)}
+    for per, x in (("per_flight", per_flight), ("per_fh", per_fh)):
+        row[f"mean_{per}"] = float(np.mean(x))
+        for q in (5, 50, 95):
+            row[f"p{q:02d}_{per}"] = float(np.percentile(x, q))
+    row["target_per_fh"] = target
+    row["probability_meets_target"] = None if target is None else float(np.mean(per_fh <= target))
+    return row
+
+
+def rate_uncertainty(
+    out: Path, n_samples: int, seed: int, mission_time_s: float
+) -> tuple[pa.Table, pa.Table]:
+    """(bands per class, importance per rate) of run folder ``out`` for ``n_samples`` draws."""
+    tree = load_tree(Path(out))
+    z = np.random.default_rng(seed).standard_normal((n_samples, len(tree.rate_ids)))
+    samples = class_samples(tree, z)
+    hours = mission_time_s / SECONDS_PER_HOUR
+    bands = pa.Table.from_pylist(
+        [_band(name, x, hours) for name, x in samples.items()], schema=schema.UNCERTAINTY
+    )
+    imp = importance(tree, z, samples["catastrophic"])
+    modes = _read(Path(out), "modes.parquet")
+    rank = np.empty(len(imp), dtype=np.int64)
+    rank[np.lexsort((np.arange(len(imp)), -imp))] = np.arange(1, len(imp) + 1)
+    rows = [
+        {
+            "rate_id": k,
+            "labels": list(modes.label[modes.rate_id == k]),
+            "rate_per_h": float(modes.rate_per_h[modes.rate_id == k].iloc[0]),
+            "error_factor": float(np.exp(tree.sigma[i] * Z95)),
+            "importance": float(imp[i]),
+            "rank": int(rank[i]),
+        }
+        for i, k in enumerate(tree.rate_ids)
+    ]
+    rows.sort(key=lambda r: r["rank"])
+    return bands, pa.Table.from_pylist(rows, schema=schema.RATE_IMPORTANCE)
