@@ -84,7 +84,8 @@ def test_every_column_is_documented():
     from det.results import BRANCHES
 
     doc = (Path(__file__).resolve().parent.parent / "docs" / "parquet.md").read_text()
-    for sch in (BRANCHES, schema.EVENTS, schema.SUMMARY):
+    for sch in (BRANCHES, schema.EVENTS, schema.SUMMARY, schema.MODES, schema.EXPOSURE,
+                schema.UNCERTAINTY, schema.RATE_IMPORTANCE):
         for f in sch:
             assert f"| `{f.name}` |" in doc, f.name
 
