@@ -16,7 +16,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 
 from det.outcomes import Outcome
-from det.schema import BRANCHES, EVENTS, SUMMARY
+from det.schema import BRANCHES, EVENTS, MODES, RATE_IMPORTANCE, SUMMARY, UNCERTAINTY
 
 MANIFEST_KEYS = (
     "vehicle",
@@ -47,6 +47,9 @@ class RunData:
     branch_ts: dict[int, pd.DataFrame] = field(default_factory=dict)  # branch_id -> time series
     static_dynamic: pd.DataFrame | None = None  # per failure mode: beta vs measured fractions
     fta: dict | None = None  # fault-tree top event, probability, cut sets, importance
+    modes: pd.DataFrame | None = None  # MODES schema: the rates flown, their EFs and sources
+    uncertainty: pd.DataFrame | None = None  # UNCERTAINTY schema: bands per class
+    rate_importance: pd.DataFrame | None = None  # RATE_IMPORTANCE schema
 
     @property
     def mission_hours(self) -> float:
@@ -77,6 +80,11 @@ def _read_table(path: Path, schema) -> pd.DataFrame:
     if missing:
         raise ReportInputError(f"{path}: missing column(s) {', '.join(missing)}")
     return table.to_pandas()
+
+
+def _optional_table(path: Path, schema) -> pd.DataFrame | None:
+    """A table the run may lack (older runs, rate uncertainty off): None if absent."""
+    return _read_table(path, schema) if path.is_file() else None
 
 
 def _check_branches(path: Path, branches: pd.DataFrame) -> pd.DataFrame:
@@ -164,4 +172,7 @@ def load_run(run_dir: str | Path) -> RunData:
         branch_ts=branch_ts,
         static_dynamic=pq.read_table(sd_path).to_pandas() if sd_path.is_file() else None,
         fta=_read_fta(run_dir / "fta.json"),
+        modes=_optional_table(run_dir / "modes.parquet", MODES),
+        uncertainty=_optional_table(run_dir / "uncertainty.parquet", UNCERTAINTY),
+        rate_importance=_optional_table(run_dir / "uncertainty_importance.parquet", RATE_IMPORTANCE),
     )

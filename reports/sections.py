@@ -23,6 +23,7 @@ from reports.template import figure_html
 from reports.transients import transient_figures
 from reports.tree_plot import tree_figure
 from reports.tree_view import explorer_html
+from reports.uncertainty import rate_data
 
 Section = tuple[str, str, str]
 RESIDUAL_TOL = 1e-6  # leaves + errored + pruned must sum to one within this (DET engine issue)
@@ -174,4 +175,4 @@ def details(run: RunData) -> Section:
     return "details", "Study details", "".join(parts)
 
 
-ALL = (headline, event_tree, contributors, static_dynamic, nominal, transients, details)
+ALL = (headline, event_tree, contributors, static_dynamic, rate_data, nominal, transients, details)

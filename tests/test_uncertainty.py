@@ -146,3 +146,26 @@ def test_malformed_uncertainty_key_exits_2_naming_file_line_and_key(tmp_path, ca
     assert cli.main(["run", str(path), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert f"{path}:{line}: [{key}]" in err and words in err
+
+
+def test_report_shows_rates_bands_and_ranking_and_rebuilds_byte_identical(tmp_path):
+    import subprocess
+    import sys
+
+    from reports.build import build_report
+
+    out = run(tmp_path, modes(1.5, 10.0, 3.0), 300, probability_cutoff=0.0)
+    first = build_report(out).read_bytes()
+    text = first.decode()
+    assert "Rate data and uncertainty" in text and "Uncertainty bands against the targets" in text
+    rank = table(out, "uncertainty_importance.parquet")
+    ranking = text[text.index("Uncertainty importance</h3>"):]
+    assert ranking.index(rank.rate_id[0]) < ranking.index(rank.rate_id[1])  # in rank order
+    cat = table(out, "uncertainty.parquet").set_index("outcome").loc["catastrophic"]
+    assert f"{cat.p95_per_fh:.3e}" in text and "1e-09" in text  # the band beside its target
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.run(
+        [sys.executable, "-m", "reports.cli", str(out)], cwd=root, capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "report.html").read_bytes() == first
