@@ -30,7 +30,7 @@ Uncertainty importance of rate k for the catastrophic class: corr(ln P_cat, Z_k)
 the variance of ln P_cat that a linear fit on ln lambda_k alone explains (the Z_k are
 independent, so the shares add up to the R^2 of the joint linear fit, at most 1).
 
-Work is vectorized over a chunk of samples at a time (arrays of chunk x branches).
+Work is vectorized over a chunk of samples at a time (arrays of branches x chunk).
 """
 
 from __future__ import annotations
@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
+from scipy import sparse
 
 from det import schema
 from det.outcomes import TARGET_PER_FH, Outcome
@@ -61,11 +62,12 @@ class Tree:
     members: np.ndarray  # (O, M) 1 where catalog mode o is a member of flown mode m
     allowed: np.ndarray  # (C, M) 1 where flown mode m counts in exposure kind c (phase, failed slots)
     planned: np.ndarray  # (P,) branch rows that were planned
-    kind: np.ndarray  # (P, W) exposure kind of each window (pad: a kind with no mode)
-    duration: np.ndarray  # (P, W) window length [s] (pad: 0)
+    kind: np.ndarray  # (W, P) exposure kind of window w of planned branch p (pad: no mode)
+    duration: np.ndarray  # (W, P) window length [s] (pad: 0)
     child: np.ndarray  # (Nc,) branch rows with a parent, in depth order
     parent: np.ndarray  # (Nc,) their parents' branch rows
     parent_plan: np.ndarray  # (Nc,) their parents' positions in ``planned``
+    children_of: sparse.csr_array  # (P, Nc) 1 where child c is planned branch p's
     window: np.ndarray  # (Nc,) window of the parent's exposure they start in
     mode: np.ndarray  # (Nc,) flown mode they fly
     depth: np.ndarray  # (Nc,) their depths
@@ -74,6 +76,12 @@ class Tree:
 
 def _read(out: Path, name: str):
     return pq.read_table(out / name).to_pandas()
+
+
+def _incidence(rows: np.ndarray, n_rows: int) -> sparse.csr_array:
+    """(n_rows, len(rows)) sparse matrix with a 1 at (rows[c], c)."""
+    cols = np.arange(len(rows))
+    return sparse.csr_array((np.ones(len(rows)), (rows, cols)), shape=(n_rows, len(rows)))
 
 
 def load_tree(out: Path) -> Tree:
@@ -125,11 +133,12 @@ def load_tree(out: Path) -> Tree:
         members,
         allowed,
         planned,
-        kind,
-        duration,
+        kind.T.copy(),
+        duration.T.copy(),
         order,
         parent,
         parent_plan,
+        _incidence(parent_plan, len(planned)),
         window,
         np.array([mode_of[int(b.branch_id[r])] for r in order], dtype=np.int64),
         b.depth.to_numpy()[order],
@@ -138,41 +147,41 @@ def load_tree(out: Path) -> Tree:
 
 
 def leaf_probabilities(tree: Tree, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Leaf probability of every branch (S, N) and the pruned mass (S,) for standard normal
-    draws ``z`` (S, K) of the rates (module docstring)."""
-    lam = (tree.median * np.exp(tree.sigma[tree.rate_of] * z[:, tree.rate_of])) @ tree.members
-    per_s = lam / SECONDS_PER_HOUR  # (S, M) flown mode rates [1/s]
-    total = (per_s @ tree.allowed.T)[:, tree.kind]  # (S, P, W) Lambda_j [1/s]
-    h = total * tree.duration
-    h_end = np.cumsum(h, axis=2)
-    w = np.exp(-(h_end - h)) * -np.expm1(-h)  # (S, P, W)
-    pj = (slice(None), tree.parent_plan, tree.window)
-    p = per_s[:, tree.mode] / total[pj] * w[pj]  # (S, Nc) conditional on the parent
-    n, s = len(tree.outcome), len(z)
-    absolute = np.ones((s, n))
+    """Leaf probability of every branch (N, S) and the pruned mass (S,) for standard normal
+    draws ``z`` (S, K) of the rates (module docstring). Samples are the last axis."""
+    lam = tree.members.T @ (tree.median[:, None] * np.exp(tree.sigma[tree.rate_of, None] * z.T[tree.rate_of]))
+    per_s = lam / SECONDS_PER_HOUR  # (M, S) flown mode rates [1/s]
+    total = (tree.allowed @ per_s)[tree.kind]  # (W, P, S) Lambda_j [1/s]
+    h = total * tree.duration[:, :, None]  # Lambda_j D_j
+    h_end = np.cumsum(h, axis=0)  # H_j + Lambda_j D_j
+    w = np.exp(h - h_end)
+    w *= -np.expm1(-h)  # (W, P, S) w_j
+    at = (tree.window, tree.parent_plan)
+    p = per_s[tree.mode] / total[at] * w[at]  # (Nc, S) conditional on the parent
+    absolute = np.ones((len(tree.outcome), len(z)))
     for d in np.unique(tree.depth):
-        at = tree.depth == d
-        absolute[:, tree.child[at]] = absolute[:, tree.parent[at]] * p[:, at]
+        level = tree.depth == d
+        absolute[tree.child[level]] = absolute[tree.parent[level]] * p[level]
     leaf = absolute.copy()
-    leaf[:, tree.planned] *= np.exp(-h_end[:, :, -1])
-    kept = np.zeros((s, len(tree.planned)))
-    np.add.at(kept, (slice(None), tree.parent_plan), p)
-    pruned = np.sum(absolute[:, tree.planned] * (w.sum(axis=2) - kept), axis=1)
+    leaf[tree.planned] *= np.exp(-h_end[-1])
+    kept = tree.children_of @ p  # (P, S) sum of each planned branch's children
+    pruned = np.sum(absolute[tree.planned] * (w.sum(axis=0) - kept), axis=0)
     return leaf, pruned
 
 
 def class_samples(tree: Tree, z: np.ndarray) -> dict[str, np.ndarray]:
     """Probability per flight of every outcome class and ``pruned`` for each sample (S,)."""
-    out: dict[str, list[np.ndarray]] = {c.name.lower(): [] for c in Outcome} | {"pruned": []}
+    names = [c.name.lower() for c in Outcome]
+    member = np.array([tree.outcome == n for n in names], dtype=float)  # (classes, N)
     work = max(len(tree.outcome), tree.kind.size)
     step = max(1, CHUNK_ELEMENTS // work)
+    classes, pruned = [], []
     for k in range(0, len(z), step):
-        leaf, pruned = leaf_probabilities(tree, z[k : k + step])
-        for c in Outcome:
-            name = c.name.lower()
-            out[name].append(leaf[:, tree.outcome == name].sum(axis=1))
-        out["pruned"].append(pruned)
-    return {k: np.concatenate(v) for k, v in out.items()}
+        leaf, rest = leaf_probabilities(tree, z[k : k + step])
+        classes.append(member @ leaf)
+        pruned.append(rest)
+    by_class = np.concatenate(classes, axis=1)
+    return dict(zip(names, by_class)) | {"pruned": np.concatenate(pruned)}
 
 
 def importance(tree: Tree, z: np.ndarray, p_cat: np.ndarray) -> np.ndarray:

@@ -66,7 +66,7 @@ def test_no_spread_gives_the_run_back_in_every_sample(tmp_path):
             assert bands.loc[cls, f"{col}_per_fh"] == pytest.approx(p / HOURS, rel=1e-12, abs=1e-300)
     b = table(out, "branches.parquet").sort_values("branch_id")
     leaf, pruned = leaf_probabilities(load_tree(out), np.zeros((2, 4 + 4 + 1 + 2)))
-    np.testing.assert_allclose(leaf[1], b.leaf_probability.to_numpy(), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(leaf[:, 1], b.leaf_probability.to_numpy(), rtol=1e-12, atol=0)
     assert pruned[0] > 0  # the cutoff pruned something, and the same as the run says
     # the pruned mass is a difference (planned fault mass less the kept children): exact to
     # rounding per flight, not relative to its own size
@@ -84,7 +84,7 @@ def test_leaves_and_pruned_mass_sum_to_one_in_every_sample(tmp_path):
     z = np.random.default_rng(1).standard_normal((300, len(tree.rate_ids))) * 2.0  # wide
     leaf, pruned = leaf_probabilities(tree, z)
     assert pruned.min() > 0 and np.ptp(pruned) > 0
-    np.testing.assert_allclose(leaf.sum(axis=1) + pruned, 1.0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(leaf.sum(axis=0) + pruned, 1.0, rtol=0, atol=1e-12)
     assert not (out / "uncertainty.parquet").exists()  # rate_samples = 0: off
 
 
