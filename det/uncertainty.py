@@ -84,6 +84,43 @@ def _incidence(rows: np.ndarray, n_rows: int) -> sparse.csr_array:
     return sparse.csr_array((np.ones(len(rows)), (rows, cols)), shape=(n_rows, len(rows)))
 
 
+def _failed_slots(b, events, flown: dict[str, int], slot: list[str]) -> tuple[dict, dict]:
+    """Per branch id: the flown mode of its last fault and the slots failed on its path."""
+    failed: dict[int, frozenset[str]] = {0: frozenset()}
+    mode_of: dict[int, int] = {}
+    for bid, pid in zip(b.branch_id.iloc[1:], b.parent_id.iloc[1:]):  # parents come first
+        mode_of[bid] = flown[events.loc[bid, "mode_id"]]
+        failed[bid] = failed[pid] | {slot[mode_of[bid]]}
+    return mode_of, failed
+
+
+def _windows(exposure, row: dict[int, int], failed: dict) -> tuple[np.ndarray, ...]:
+    """Planned branch rows (P,), and per window (P, W): exposure kind, length [s], start [s];
+    a kind is (phase, failed slots), kind 0 pads."""
+    kinds: dict[tuple[str, frozenset[str]], int] = {("", frozenset()): 0}
+    groups = list(exposure.sort_values(["branch_id", "window"]).groupby("branch_id", sort=True))
+    width = max((len(g) for _, g in groups), default=1)
+    kind = np.zeros((len(groups), width), dtype=np.int64)
+    duration = np.zeros((len(groups), width))
+    start = np.full((len(groups), width), np.inf)
+    for p, (bid, g) in enumerate(groups):
+        n = len(g)
+        kind[p, :n] = [kinds.setdefault((ph, failed[bid]), len(kinds)) for ph in g.phase]
+        duration[p, :n] = g.t_end.to_numpy() - g.t_start.to_numpy()
+        start[p, :n] = g.t_start.to_numpy()
+    planned = np.array([row[int(bid)] for bid, _ in groups], dtype=np.int64)
+    return planned, kind, duration, start, kinds
+
+
+def _allowed(kinds: dict, slot: list[str], phases: list) -> np.ndarray:
+    """(C, M) 1 where flown mode m applies in kind c's phase and its slot has not failed."""
+    allowed = np.zeros((len(kinds), len(slot)))
+    for (phase, down), c in kinds.items():
+        for m, (s, ph) in enumerate(zip(slot, phases)):
+            allowed[c, m] = float(bool(phase) and (ph is None or phase in ph) and s not in down)
+    return allowed
+
+
 def load_tree(out: Path) -> Tree:
     """The tree of run folder ``out`` (branches, events, modes and exposure tables)."""
     b = _read(out, "branches.parquet").sort_values("branch_id").reset_index(drop=True)
@@ -91,47 +128,28 @@ def load_tree(out: Path) -> Tree:
     events = _read(out, "events.parquet").set_index("branch_id")
     row = {int(i): r for r, i in enumerate(b.branch_id)}
     rate_ids = list(dict.fromkeys(modes.rate_id))
-    flown = list(dict.fromkeys(modes.flown_mode_id))
-    first = modes.drop_duplicates("flown_mode_id").set_index("flown_mode_id")
+    rate_index = {k: i for i, k in enumerate(rate_ids)}
+    first = modes.drop_duplicates("flown_mode_id")
+    flown = {f: m for m, f in enumerate(first.flown_mode_id)}
+    slot = list(first.slot)
     members = np.zeros((len(modes), len(flown)))
-    members[np.arange(len(modes)), [flown.index(f) for f in modes.flown_mode_id]] = 1.0
+    members[np.arange(len(modes)), [flown[f] for f in modes.flown_mode_id]] = 1.0
     ef = modes.drop_duplicates("rate_id").set_index("rate_id").error_factor
-    # failed slots along each path, parents before children
-    failed: dict[int, frozenset[str]] = {0: frozenset()}
-    mode_of = {}
-    for bid, pid in zip(b.branch_id.iloc[1:], b.parent_id.iloc[1:]):
-        mode_of[bid] = flown.index(events.loc[bid, "mode_id"])
-        failed[bid] = failed[pid] | {first.slot.iloc[mode_of[bid]]}
-    kinds: dict[tuple[str, frozenset[str]], int] = {("", frozenset()): 0}  # 0: the padding kind
-    groups = exposure.sort_values(["branch_id", "window"]).groupby("branch_id", sort=True)
-    planned = np.array([row[int(bid)] for bid, _ in groups], dtype=np.int64)
-    width = max((len(g) for _, g in groups), default=1)
-    kind = np.zeros((len(planned), width), dtype=np.int64)
-    duration = np.zeros((len(planned), width))
-    start = np.full((len(planned), width), np.inf)
-    for p, (bid, g) in enumerate(groups):
-        n = len(g)
-        kind[p, :n] = [kinds.setdefault((ph, failed[bid]), len(kinds)) for ph in g.phase]
-        duration[p, :n] = g.t_end.to_numpy() - g.t_start.to_numpy()
-        start[p, :n] = g.t_start.to_numpy()
-    allowed = np.zeros((len(kinds), len(flown)))
-    for (phase, down), c in kinds.items():
-        for m, (slot, phases) in enumerate(zip(first.slot, first.phases)):
-            applies = phases is None or phase in phases
-            allowed[c, m] = float(bool(phase) and applies and slot not in down)
+    mode_of, failed = _failed_slots(b, events, flown, slot)
+    planned, kind, duration, start, kinds = _windows(exposure, row, failed)
     order = np.argsort(b.depth.to_numpy()[1:], kind="stable") + 1
     plan_of = {int(r): p for p, r in enumerate(planned)}
     parent = np.array([row[int(b.parent_id[r])] for r in order], dtype=np.int64)
     parent_plan = np.array([plan_of[int(r)] for r in parent], dtype=np.int64)
     t = b.t_branch.to_numpy()[order]
-    window = np.sum(start[parent_plan] <= t[:, None], axis=1) - 1
+    window = np.sum(start[parent_plan] <= t[:, None], axis=1) - 1  # the window holding t_branch
     return Tree(
         rate_ids,
         np.log(ef.loc[rate_ids].to_numpy(dtype=float)) / Z95,
-        np.array([rate_ids.index(k) for k in modes.rate_id], dtype=np.int64),
+        np.array([rate_index[k] for k in modes.rate_id], dtype=np.int64),
         modes.rate_per_h.to_numpy(dtype=float),
         members,
-        allowed,
+        _allowed(kinds, slot, list(first.phases)),
         planned,
         kind.T.copy(),
         duration.T.copy(),
@@ -221,19 +239,17 @@ def rate_uncertainty(
         [_band(name, x, hours) for name, x in samples.items()], schema=schema.UNCERTAINTY
     )
     imp = importance(tree, z, samples["catastrophic"])
-    modes = _read(Path(out), "modes.parquet")
-    rank = np.empty(len(imp), dtype=np.int64)
-    rank[np.lexsort((np.arange(len(imp)), -imp))] = np.arange(1, len(imp) + 1)
+    per_rate = _read(Path(out), "modes.parquet").groupby("rate_id", sort=False)
     rows = [
         {
             "rate_id": k,
-            "labels": list(modes.label[modes.rate_id == k]),
-            "rate_per_h": float(modes.rate_per_h[modes.rate_id == k].iloc[0]),
-            "error_factor": float(np.exp(tree.sigma[i] * Z95)),
-            "importance": float(imp[i]),
-            "rank": int(rank[i]),
+            "labels": list(g.label),
+            "rate_per_h": float(g.rate_per_h.iloc[0]),
+            "error_factor": float(g.error_factor.iloc[0]),
+            "importance": float(imp[tree.rate_ids.index(k)]),
         }
-        for i, k in enumerate(tree.rate_ids)
+        for k, g in per_rate
     ]
-    rows.sort(key=lambda r: r["rank"])
-    return bands, pa.Table.from_pylist(rows, schema=schema.RATE_IMPORTANCE)
+    rows.sort(key=lambda r: -r["importance"])  # stable: ties keep the catalog order
+    ranked = [r | {"rank": i} for i, r in enumerate(rows, 1)]
+    return bands, pa.Table.from_pylist(ranked, schema=schema.RATE_IMPORTANCE)
