@@ -169,3 +169,15 @@ def test_report_shows_rates_bands_and_ranking_and_rebuilds_byte_identical(tmp_pa
     )
     assert proc.returncode == 0, proc.stderr
     assert (out / "report.html").read_bytes() == first
+
+
+def test_adding_rate_samples_to_a_finished_run_resumes_without_flying_a_batch(tmp_path):
+    s = load_study(TINY)
+    first, again = FakeSim(), FakeSim()
+    out = run_study(s, first, modes(3.0, 10.0, 3.0), tmp_path / "r", progress=NoProgress())
+    assert not (out / "uncertainty.parquet").exists()
+    s = dataclasses.replace(s, uncertainty=UncertaintySpec(50))
+    run_study(s, again, modes(3.0, 10.0, 3.0), out, resume=True, progress=NoProgress())
+    batches = len(list((out / "parts").glob("d*_b*.parquet")))
+    assert batches >= 3 and again.calls == first.calls - batches  # only the recordings again
+    assert table(out, "uncertainty.parquet").n_samples.eq(50).all()
