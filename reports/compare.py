@@ -21,6 +21,9 @@ from reports.template import figure_html, page
 from reports.tree_view import explorer_html
 
 
+DOMINANT = 2  # fault sequences named per class and study
+
+
 def _name(run: RunData) -> str:
     return f"{run.manifest['vehicle']} ({run.manifest['mission']})"
 
@@ -41,8 +44,15 @@ def comparison_table(runs: list[RunData]) -> pd.DataFrame:
                 "target per FH": target,
                 "meets target": "PASS" if per_fh <= target else "FAIL",
                 "mission [h]": run.mission_hours,
+                "dominant contributors": _dominant(run, cls),
             })
     return pd.DataFrame(rows)
+
+
+def _dominant(run: RunData, cls: str) -> str:
+    """The class's DOMINANT most probable fault sequences with their shares (summary.parquet)."""
+    rows = run.summary[run.summary["outcome"] == cls]["top_contributors"]
+    return "; ".join(list(rows.iloc[0])[:DOMINANT]) if len(rows) and rows.iloc[0] is not None else ""
 
 
 def _table_html(table: pd.DataFrame) -> str:
@@ -50,7 +60,7 @@ def _table_html(table: pd.DataFrame) -> str:
         [Cell(r["outcome"], css=f"o-{r['outcome']}"), r["vehicle (mission)"],
          num(r["P per flight"]), num(r["P per FH"]), num(r["target per FH"], "{:.0e}"),
          Cell(r["meets target"], css="pass" if r["meets target"] == "PASS" else "fail"),
-         num(r["mission [h]"], "{:.2f}")]
+         num(r["mission [h]"], "{:.2f}"), r["dominant contributors"]]
         for _, r in table.iterrows()
     ]
     return html_table(list(table.columns), rows)
