@@ -39,7 +39,7 @@ from sim_jax.transmission import DrivetrainConfig, groups
 YAW_RESIDUAL = 5  # index of the yaw acceleration in the residual vector
 MAX_STEP = 1.0  # largest change of any unknown in one Newton step [rad or -]
 ALLOCATION_MARGIN = 0.03  # rotor command kept this far inside its range by the trim [rad or -]
-ALLOCATION_PULL = 1e-3  # weight of the commands' pull to mid-range against the residual [1/s^2]
+ALLOCATION_PULL = 3e-2  # weight of the commands' pull to mid-range against the residual [1/s^2]
 POLISH_ITERATIONS = 8  # plain Newton steps after the bounded allocation
 
 
@@ -59,10 +59,12 @@ class TrimSetup(NamedTuple):
     mixer: jnp.ndarray  # (n_r, n_u) rotor command per control
     free: jnp.ndarray  # (n_u,) 1: the trim moves this control; 0: held at u_fixed
     u_fixed: jnp.ndarray  # (n_u,) value of the held controls
-    on: jnp.ndarray  # (n_r,) 1: rotor turning; 0: failed or switched off (speed 0, no loads)
+    on: jnp.ndarray  # (n_r,) 1: rotor driven; 0: failed or switched off (stopped, unless it freewheels)
     weight: jnp.ndarray  # (6 + 2 n_r,) 1: equation kept; 0: dropped (yaw given up)
     rpm: RpmLoop | None = None  # variable-RPM thrust control, None: collective pitch
     cmd_range: tuple | None = None  # (lo, hi) rotor command range the redundant controls are centred in
+    wheel: jnp.ndarray | None = None  # (n_r,) 1: an undriven rotor that turns freely (rpm only): its
+    #   speed is a trim unknown (its "control" is free) with the equation "no shaft torque" added
 
 
 class TrimPoint(NamedTuple):
@@ -94,7 +96,11 @@ def _rotor_speeds(p: PlantParams, st: TrimSetup, u):
     """(n_r,) rotor speeds [rad/s]: nominal (collective) or the speed references (rpm); 0 off."""
     om = p.drivetrain.omega_nominal
     speed = om * jnp.ones_like(st.on) if st.rpm is None else om * (st.mixer @ u)
-    return speed * st.on
+    return speed * jnp.maximum(st.on, _wheel(st))
+
+
+def _wheel(st: TrimSetup):
+    return jnp.zeros_like(st.on) if st.wheel is None else st.wheel
 
 
 def _node_speeds(cfg: DrivetrainConfig, rotor_speed, omega_nominal):
@@ -138,10 +144,10 @@ def trim_level(cfg: DrivetrainConfig, p: PlantParams, setup: TrimSetup, rho: flo
             for _ in range(POLISH_ITERATIONS):
                 z = _newton_step(cfg, z, *args)
         r, m, a, b, c, power, torque, x_trim = _trim_report(cfg, z, *args)
-        r = r * st.weight
         weight = float(p64.airframe.mass) * 9.80665
         f_res = float(jnp.linalg.norm(r[:3]) * p64.airframe.mass / weight)
-        m_res = float(jnp.linalg.norm(r[3:6] * p64.airframe.inertia) / (weight * p64.rotor.radius[0]))
+        m_res = float(jnp.linalg.norm(jnp.concatenate([r[3:6] * p64.airframe.inertia / (weight * p64.rotor.radius[0]),
+                                                       r[6 + 2 * n_r:]])))
         return TrimPoint(speed, np.asarray(z[:n_u]), jax.tree.map(np.asarray, m), f_res, m_res,
                          np.asarray(a), np.asarray(b), np.asarray(c), float(power), np.asarray(torque),
                          np.asarray(x_trim))
@@ -162,9 +168,14 @@ def _trim_mech(cfg: DrivetrainConfig, p: PlantParams, st: TrimSetup, z, speed) -
 
 
 def _residual(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
+    """Body and flapping accelerations; and for freewheeling rotors their shaft torque over
+    (weight x rotor radius / n_r), which an undriven rotor in equilibrium does not have."""
     n_u = st.mixer.shape[1]
-    d = plant_derivative(cfg, p, _trim_mech(cfg, p, st, z, speed), _inputs(cfg, p, st, z[:n_u], rho))
-    return jnp.concatenate([d.body.vel, d.body.rates, d.flap.reshape(-1)]) * st.weight
+    m, u = _trim_mech(cfg, p, st, z, speed), _inputs(cfg, p, st, z[:n_u], rho)
+    d = plant_derivative(cfg, p, m, u)
+    scale = p.airframe.mass * 9.80665 * p.rotor.radius / st.on.shape[0]
+    wheel = _wheel(st) * loads(cfg, p, m, u).torque / scale
+    return jnp.concatenate([jnp.concatenate([d.body.vel, d.body.rates, d.flap.reshape(-1)]) * st.weight, wheel])
 
 
 def _jacobian(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
@@ -199,9 +210,11 @@ def _bounded_trim(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
     free = np.asarray(st.free) > 0
     lo = np.full(z.shape[0], -np.inf)
     hi = np.full(z.shape[0], np.inf)
+    wheel = np.asarray(_wheel(st)) > 0
     if per_rotor:
         lo[:n_u][free], hi[:n_u][free] = lo_c + ALLOCATION_MARGIN, hi_c - ALLOCATION_MARGIN
-    pull = ALLOCATION_PULL * free
+        lo[:n_u][wheel] = 0.0  # a freewheeling rotor turns as it must
+    pull = ALLOCATION_PULL * (free & ~wheel)
 
     def fun(x):
         r, _ = _residual_and_jacobian(cfg, jnp.asarray(x), p, st, rho, speed)
@@ -226,7 +239,7 @@ def _trim_report(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
     m = _trim_mech(cfg, p, st, z, speed)
     u = _inputs(cfg, p, st, z[:n_u], rho)
     rl = loads(cfg, p, m, u)
-    torque = jnp.where(st.on > 0, rl.torque, 0.0)
+    torque = jnp.where(jnp.maximum(st.on, _wheel(st)) > 0, rl.torque, 0.0)
     x_trim = jnp.concatenate([regulated_state(m), _rpm_trim_states(cfg, p, st, m, torque)])
     a, b, c = linearize(cfg, p, st, m, z[:n_u], x_trim, rho)
     power = jnp.sum(torque * m.omega[jnp.array(cfg.rotor_nodes)])

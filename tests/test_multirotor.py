@@ -26,7 +26,7 @@ def test_every_configuration_is_trimmed_and_stable(name):
         for tp, poles in zip(d.points, d.poles):
             assert tp.force_residual < 1e-9 and tp.moment_residual < 1e-9, (d.label, tp.speed)
             assert poles.real.max() < -1e-3, (d.label, tp.speed)
-            assert np.all(tp.rotor_torque[list(d.off)] == 0.0)
+            assert np.all(np.abs(tp.rotor_torque[list(d.off)]) < 1e-6)  # stopped, or freewheeling
             lo, hi = build.command_range(s)
             cmd = build.mixer(s) @ tp.controls
             on = np.setdiff1d(np.arange(s.n_rotors), d.off)
@@ -39,11 +39,21 @@ def test_rotor_out_strategies_follow_the_layout():
     rotors; an octocopter flies on seven rotors with every axis controlled."""
     strategies = {n: [d.strategy for d in build.designs(registry.spec(n))[1:]] for n in NEW}
     assert set(strategies["hexa_vrpm"]) == {"yaw given up"}
-    assert "yaw given up" in strategies["hexa_vrpm_ppnnpn"]
-    assert {"rotor out", "opposite off"} & set(strategies["hexa_vrpm_ppnnpn"])
+    full = [s for s in strategies["hexa_vrpm_ppnnpn"] if s in ("rotor out", "opposite off")]
+    assert 2 <= len(full) < 6  # some, not all: the forward CG loads the front rotors
     assert set(strategies["octo_vrpm"]) == {"rotor out"}
-    for d in build.designs(registry.spec("hexa_vrpm"))[1:]:
-        assert d.off == (d.lost, opposite(d.lost, 6))  # the opposite rotor is switched off too
+    for d in build.designs(registry.spec("octo_vrpm"))[1:]:
+        assert d.off == (d.lost,)  # seven rotors fly on
+    assert all(d.off in ((d.lost,), (d.lost, opposite(d.lost, 6))) for d in build.designs(registry.spec("hexa_vp"))[1:])
+
+
+def test_a_lost_vrpm_rotor_windmills_in_forward_flight():
+    """Undriven, a fixed-pitch rotor finds the speed of zero shaft torque: stopped in hover,
+    windmilling in cruise (the design keeps it as a state)."""
+    d = build.designs(registry.spec("octo_vrpm"))[1]
+    speeds = [float(tp.mech.omega[0]) for tp in d.points]
+    assert speeds[0] < 1.0 and speeds[-1] > 20.0
+    assert abs(d.points[-1].rotor_torque[0]) < 1e-6 * 1e3
 
 
 @pytest.mark.parametrize("name", NEW)
@@ -61,7 +71,7 @@ def test_motors_cover_the_rotor_out_hover(name):
     if s.thrust_control == "rpm":
         assert s.motors.irp == pytest.approx(2.0 * s.motors.mcp)
         mean_hover = float(np.mean(ds[0].points[0].rotor_torque))
-        assert s.motors.mcp == pytest.approx(1.76 * mean_hover * s.motors.rated_speed, rel=0.01)
+        assert s.motors.mcp == pytest.approx(1.96 * mean_hover * s.motors.rated_speed, rel=0.01)
 
 
 @pytest.mark.parametrize("name", ("hexa_vrpm", "octo_vrpm"))

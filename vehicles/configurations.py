@@ -8,9 +8,14 @@ are tried in order (McKay, Niemiec, Gandhi 2018; Du, Quan, Cai 2015; Mueller, D'
 
 1. ``rotor out``: the other rotors carry the vehicle, every axis controlled;
 2. ``opposite off``: the opposite rotor is switched off as well, every axis controlled;
-3. ``yaw given up``: the opposite rotor off, the yaw equation dropped from the trim and the
-   heading and yaw rate from the design model (the vehicle may turn slowly about its thrust);
+3. ``yaw given up``: the yaw equation dropped from the trim and the heading and yaw rate from
+   the design model (the vehicle may turn slowly about its thrust), first with the other rotors
+   all running, then with the opposite one switched off too;
 4. ``untrimmable``: none of these trims with every command in range: the intact gains fly on.
+
+A lost variable-RPM rotor is not stopped in the design: undriven, it freewheels, windmilling in
+forward flight with real thrust (about the others' at cruise), so its trim speed is found from
+"no shaft torque" and its speed stays a state of the design model (sim_jax.trim).
 
 A strategy is accepted when its trim converges at every scheduled speed with every running rotor's
 command in range and its torque within its drive's limit (IRP, or the peak torque), the rotors
@@ -33,6 +38,7 @@ MAX_DEV_INTEG = (5.0, 2.0, 10.0, 1.0)  # integral of: speed error [m], climb err
 MAX_CONTROL = (0.02, 0.01, 0.01, 0.02)  # quadrotor mixer: collective, longitudinal, lateral, pedal [rad]
 MAX_ROTOR_COMMAND = {"collective": 0.02, "rpm": 0.03}  # per-rotor: collective [rad], speed over nominal [-]
 TRIM_TOLERANCE = 1e-6  # accepted force and moment residual of a trim [-]
+WINDMILL_SPEED = 1.0  # [rad/s] a freewheeling rotor slower than this in trim is taken as stopped
 MIN_AUTHORITY = 0.005  # smallest accepted authority() [-]: below it the LQI needs gains >200x larger on the weak combination
 PSI, R_RATE = 8, 5  # indices of heading and yaw rate in the regulated state
 
@@ -61,16 +67,22 @@ def opposite(i: int, n: int) -> int:
     return (i + n // 2) % n
 
 
-def _setup(base: TrimSetup, n_r: int, off: tuple[int, ...], yaw: bool, u_nominal: np.ndarray) -> TrimSetup:
+def _setup(base: TrimSetup, n_r: int, off: tuple[int, ...], yaw: bool, u_nominal: np.ndarray,
+           lost: int | None = None) -> TrimSetup:
+    """Rotors `off` undriven; a lost variable-RPM rotor freewheels (its speed found by the trim:
+    windmilling in forward flight, stopped in hover), one switched off is braked to rest."""
     on = np.ones(n_r)
     on[list(off)] = 0.0
     per_rotor = np.shape(base.mixer)[1] == n_r
     free = on.copy() if per_rotor else np.ones(np.shape(base.mixer)[1])
+    wheel = np.zeros(n_r)
+    if base.rpm is not None and lost is not None:
+        wheel[lost] = free[lost] = 1.0
     held = np.zeros(n_r) if base.rpm is not None else u_nominal  # a stopped rpm rotor is commanded 0
     weight = np.ones(6 + 2 * n_r)
     if not yaw:
         weight[YAW_RESIDUAL] = 0.0
-    return base._replace(free=free, u_fixed=held * (1.0 - free), on=on, weight=weight)
+    return base._replace(free=free, u_fixed=held * (1.0 - free), on=on, weight=weight, wheel=wheel)
 
 
 def _in_range(tp: TrimPoint, st: TrimSetup, cmd_range: tuple[float, float], torque_limit) -> bool:
@@ -114,15 +126,17 @@ def _design_gain(tp: TrimPoint, st: TrimSetup, yaw: bool, control: str) -> tuple
     n_r = len(st.on)
     per_rotor = n_u == n_r
     keep_x = np.ones(n_x, bool)
-    if st.rpm is not None:  # a stopped rotor's speed and integrator are not controlled
+    if st.rpm is not None:  # an undriven rotor has no speed integrator; a stopped one no speed either
         base = n_x - 2 * n_r
+        turning = np.asarray(tp.mech.omega)[:n_r] > WINDMILL_SPEED
         for i in np.flatnonzero(np.asarray(st.on) == 0):
-            keep_x[[base + i, base + n_r + i]] = False
+            keep_x[base + n_r + i] = False
+            keep_x[base + i] = bool(turning[i] and np.asarray(st.wheel)[i] > 0)
     keep_y = np.ones(4, bool)
     if not yaw:
         keep_x[[PSI, R_RATE]] = False
         keep_y[3] = False
-    keep_u = np.asarray(st.free) > 0
+    keep_u = (np.asarray(st.free) > 0) & (np.asarray(st.on) > 0 if per_rotor else True)
     q, r = _weights(n_x, n_u, per_rotor, control)
     a, b, c = tp.a[np.ix_(keep_x, keep_x)], tp.b[np.ix_(keep_x, keep_u)], tp.c[np.ix_(keep_y, keep_x)]
     qz = np.concatenate([q[:n_x][keep_x], q[n_x:][keep_y]])
@@ -139,15 +153,18 @@ def _attempt(ctx, lost: int | None, strategy: str, off: tuple[int, ...], yaw: bo
     points, gains, poles = [], [], []
     for j, v in enumerate(speeds):
         ref = nominal[j] if nominal is not None else None
-        st = _setup(base, n_r, off, yaw, ref.controls if ref is not None else np.zeros(np.shape(base.mixer)[1]))
+        st = _setup(base, n_r, off, yaw, ref.controls if ref is not None else np.zeros(np.shape(base.mixer)[1]), lost)
         # continuation: from this configuration's trim at the previous speed, the first one
-        # from the intact hover trim with the stopped rotors' speeds zeroed
+        # from the intact hover trim with the stopped rotors' speeds zeroed; a freewheeling
+        # rotor restarts from its intact speed (a stopped rotor's loads have no gradient)
         if points:
             guess = guess_from(points[-1])
+            if st.rpm is not None and lost is not None and v > 0.0:
+                guess[lost] = ref.controls[lost]
         elif ref is not None:
             guess = guess_from(ref)
             if st.rpm is not None:
-                guess[: len(st.free)] *= np.asarray(st.free)
+                guess[:n_r] *= np.asarray(st.on)
         else:
             guess = None
         tp = trim_level(cfg, pp, st, rho, v, guess)
@@ -177,7 +194,8 @@ def design_all(cfg, pp, base: TrimSetup, rho: float, speeds: tuple[float, ...], 
     n_r = len(base.on)
     for i in range(n_r if rotor_out else 0):
         pair = (i, opposite(i, n_r))
-        tries = (("rotor out", (i,), True), ("opposite off", pair, True), ("yaw given up", pair, False))
+        tries = (("rotor out", (i,), True), ("opposite off", pair, True), ("yaw given up", (i,), False),
+                 ("yaw given up", pair, False))
         found = None
         for strategy, off, yaw in tries:
             found = _attempt(ctx, i, strategy, off, yaw, intact.points)

@@ -14,11 +14,11 @@ SPEC = sized_like_quad(
     spins=(1, -1, 1, -1, 1, -1),  # PNPNPN, the classical layout (P: counter-clockwise seen from above)
     motors=MotorSpec(
         # EST: sized for one rotor out: the most loaded motor of the rotor-out hover trims needs
-        # 108 kW (rotor 1 lost, yaw given up: rotor 6 carries the forward CG alone at the front;
+        # 120 kW (rotor 6 lost, yaw given up: rotor 1 carries the forward CG alone at the front;
         # tests/test_multirotor.py checks MCP covers it); IRP / MCP = 1.51 as the quadrotor's
         # NDARC drive ([P] Fig. 11)
-        mcp=110.0e3, irp=110.0e3 * QUAD.motors.irp / QUAD.motors.mcp,
+        mcp=122.0e3, irp=122.0e3 * QUAD.motors.irp / QUAD.motors.mcp,
         rated_speed=QUAD.motors.rated_speed,  # [P] Fig. 11: 8 krpm, through the quad's planetary gearbox
-        inertia=QUAD.motors.inertia * 110.0 / 83.0,  # EST: the quad's motor scaled by power
+        inertia=QUAD.motors.inertia * 122.0 / 83.0,  # EST: the quad's motor scaled by power
     ),
 )

@@ -12,10 +12,10 @@ rotor-out hover trim, leaving 14 % of thrust for control (1.3 x, the first choic
 speed of a running rotor is 0.4 x hover (16 % thrust) (EST: stays clear of the stopped-rotor
 region where the speed loop loses authority).
 
-Motors, sized for control as well as power: continuous torque 1.76 x the mean hover torque,
-which covers the most loaded rotor of the rotor-out hover trims (the four-rotor hexacopter
-case above, 1.72 for PNPNPN and 1.76 for PPNNPN; an octocopter needs less; tests/test_multirotor.py checks
-it) up to the base speed 1.4 x hover, and transient peak torque 2 x continuous ([BA23]: 2x rated continuous
+Motors, sized for control as well as power: continuous torque 1.96 x the mean hover torque,
+which covers the most loaded rotor of the rotor-out hover trims (PPNNPN with rotor 2 lost:
+rotor 1, next to it at the front, carries 1.95 x; PNPNPN 1.90; the octocopter 1.70;
+tests/test_multirotor.py checks it) up to the base speed 1.4 x hover, and transient peak torque 2 x continuous ([BA23]: 2x rated continuous
 for Level 1 limited agility), modelled as the drive's IRP (constant peak torque below base
 speed). Blades: solidity scaled by (550/450)^2 so hover blade loading C_T/sigma stays the
 quadrotor's, and the fixed pitch makes an isolated rotor carry its share at hover speed
@@ -29,7 +29,7 @@ from vehicles.multirotor import FT, QUAD, sized_like_quad
 HOVER_TIP_SPEED = 450 * FT  # [M20] NASA RPM-controlled quadrotor hover tip speed
 MAX_SPEED_RATIO = 1.4  # see module docstring
 MIN_SPEED_RATIO = 0.4  # EST, see module docstring
-CONTINUOUS_OVER_HOVER = 1.76  # continuous motor torque over the mean hover torque (module docstring)
+CONTINUOUS_OVER_HOVER = 1.96  # continuous motor torque over the mean hover torque (module docstring)
 PEAK_OVER_CONTINUOUS = 2.0  # [BA23]
 
 
