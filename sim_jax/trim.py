@@ -41,6 +41,7 @@ MAX_STEP = 1.0  # largest change of any unknown in one Newton step [rad or -]
 ALLOCATION_MARGIN = 0.03  # rotor command kept this far inside its range by the trim [rad or -]
 ALLOCATION_PULL = 3e-2  # weight of the commands' pull to mid-range against the residual [1/s^2]
 POLISH_ITERATIONS = 8  # plain Newton steps after the bounded allocation
+YAW_PULL = 1.0  # weight of the yaw acceleration [rad/s^2] left by a trim that gave up yaw, against the residual
 
 
 class RpmLoop(NamedTuple):
@@ -140,9 +141,10 @@ def trim_level(cfg: DrivetrainConfig, p: PlantParams, setup: TrimSetup, rho: flo
         for _ in range(iterations):
             z = _newton_step(cfg, z, *args)
         if n_u > 4 and setup.cmd_range is not None:  # redundant per-rotor controls: allocate for margin
-            z = _bounded_trim(cfg, z, *args)
-            for _ in range(POLISH_ITERATIONS):
-                z = _newton_step(cfg, z, *args)
+            z, at_bound = _bounded_trim(cfg, z, *args)
+            held = st._replace(free=st.free * ~at_bound, u_fixed=jnp.where(at_bound, z[:n_u], st.u_fixed))
+            for _ in range(POLISH_ITERATIONS):  # the commands the bounds stopped stay there
+                z = _newton_step(cfg, z, p64, held, *args[2:])
         r, m, a, b, c, power, torque, x_trim = _trim_report(cfg, z, *args)
         weight = float(p64.airframe.mass) * 9.80665
         f_res = float(jnp.linalg.norm(r[:3]) * p64.airframe.mass / weight)
@@ -202,7 +204,8 @@ def _bounded_trim(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
     """The trim with every running rotor's command inside its range less ALLOCATION_MARGIN,
     from z: bounded least squares (SciPy's trust-region reflective) on the residual, plus a
     small pull of the commands towards the middle of the range so that redundant rotors share
-    the load. Returns z (check its residual: the bounds may leave no exact trim)."""
+    the load. Returns (z, the free controls left at a bound); check the residual: the bounds
+    may leave no exact trim."""
     n_u = st.mixer.shape[1]
     per_rotor = np.allclose(np.asarray(st.mixer), np.eye(n_u))
     lo_c, hi_c = (float(v) for v in st.cmd_range)
@@ -215,22 +218,34 @@ def _bounded_trim(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
         lo[:n_u][free], hi[:n_u][free] = lo_c + ALLOCATION_MARGIN, hi_c - ALLOCATION_MARGIN
         lo[:n_u][wheel] = 0.0  # a freewheeling rotor turns as it must
     pull = ALLOCATION_PULL * (free & ~wheel)
+    # with yaw given up, the freedom goes first to the smallest yaw acceleration left (the
+    # vehicle then turns as slowly as it can), the mid-range pull second
+    yaw_free = float(np.asarray(st.weight)[YAW_RESIDUAL]) == 0.0
+    every = st._replace(weight=jnp.ones_like(st.weight))
 
     def fun(x):
         r, _ = _residual_and_jacobian(cfg, jnp.asarray(x), p, st, rho, speed)
-        return np.concatenate([np.asarray(r), pull * (x[:n_u] - mid)])
+        extra = [pull * (x[:n_u] - mid)]
+        if yaw_free:
+            extra.append(YAW_PULL * np.asarray(_residual(cfg, jnp.asarray(x), p, every, rho, speed))[YAW_RESIDUAL:YAW_RESIDUAL + 1])
+        return np.concatenate([np.asarray(r), *extra])
 
     def jac(x):
         _, j = _residual_and_jacobian(cfg, jnp.asarray(x), p, st, rho, speed)
         jp = np.zeros((n_u, x.shape[0]))
         jp[np.arange(n_u), np.arange(n_u)] = pull
-        return np.vstack([np.asarray(j), jp])
+        rows = [np.asarray(j), jp]
+        if yaw_free:
+            _, jy = _residual_and_jacobian(cfg, jnp.asarray(x), p, every, rho, speed)
+            rows.append(YAW_PULL * np.asarray(jy)[YAW_RESIDUAL:YAW_RESIDUAL + 1])
+        return np.vstack(rows)
 
     x0 = np.clip(np.asarray(z), lo + 1e-9, hi - 1e-9)
     sol = least_squares(fun, x0, jac=jac, bounds=(lo, hi), method="trf", xtol=1e-14, ftol=1e-14, gtol=1e-14)
     x = sol.x.copy()
     x[:n_u] = np.where(free, x[:n_u], np.asarray(st.u_fixed))  # held controls stay held
-    return jnp.asarray(x)
+    at_bound = free & ((x[:n_u] <= lo[:n_u] + 1e-9) | (x[:n_u] >= hi[:n_u] - 1e-9))
+    return jnp.asarray(x), jnp.asarray(at_bound)
 
 
 @partial(jax.jit, static_argnums=0)
