@@ -35,7 +35,7 @@ class ControlParams(NamedTuple):
     cmd_min: jnp.ndarray  # () lowest rotor command: collective [rad] or speed over nominal [-]
     cmd_max: jnp.ndarray  # () highest rotor command
     integ_limit: jnp.ndarray  # (4,) anti-windup bound of each integrator [m, m, m s, rad s]
-    rotor_off: jnp.ndarray  # (n_cfg, n_rotors) bool: rotor lost or switched off in each configuration
+    rotor_off: jnp.ndarray  # (n_cfg, n_rotors) bool: rotor commanded to rest (speed 0) in each configuration
     fixed_pitch: jnp.ndarray  # (n_rotors,) blade pitch of variable-RPM rotors [rad] (unused otherwise)
 
 
@@ -85,4 +85,4 @@ def control_law(cp: ControlParams, integ, m: Mech, extra, ref_vx, ref_climb, dt,
     err = y - jnp.stack([ref_vx, ref_climb, 0.0 * ref_vx, 0.0 * ref_vx])
     integ = jnp.clip(integ + err * dt, -cp.integ_limit, cp.integ_limit)
     command = jnp.clip(cp.mixer @ u, cp.cmd_min, cp.cmd_max)
-    return integ, jnp.where(cp.rotor_off[config], 0.0, command), u  # a rotor off gets zero: flat pitch, or stop
+    return integ, jnp.where(cp.rotor_off[config], 0.0, command), u  # a variable-RPM rotor off: stopped

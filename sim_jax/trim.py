@@ -218,9 +218,10 @@ def _bounded_trim(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
         lo[:n_u][free], hi[:n_u][free] = lo_c + ALLOCATION_MARGIN, hi_c - ALLOCATION_MARGIN
         lo[:n_u][wheel] = 0.0  # a freewheeling rotor turns as it must
     pull = ALLOCATION_PULL * (free & ~wheel)
-    # with yaw given up, the freedom goes first to the smallest yaw acceleration left (the
-    # vehicle then turns as slowly as it can), the mid-range pull second
-    yaw_free = float(np.asarray(st.weight)[YAW_RESIDUAL]) == 0.0
+    # variable RPM with yaw given up: the freedom goes first to the smallest yaw acceleration
+    # left (the vehicle then turns as slowly as it can), the mid-range pull second (collective
+    # pitch keeps the mid-range pull alone: its commands would go to their bounds)
+    yaw_free = float(np.asarray(st.weight)[YAW_RESIDUAL]) == 0.0 and st.rpm is not None
     every = st._replace(weight=jnp.ones_like(st.weight))
 
     def fun(x):

@@ -271,7 +271,9 @@ def control_params(s: VehicleSpec) -> ControlParams:
         gain=np.array([d.gains for d in ds]), mixer=mixer(s),
         cmd_min=np.float64(lo), cmd_max=np.float64(hi),
         integ_limit=np.array([30.0, CLIMB_INTEGRATOR_LIMIT[s.thrust_control], 100.0, 5.0]),
-        rotor_off=np.array([[i in d.off for i in range(s.n_rotors)] for d in ds]),
+        # variable RPM: a rotor off is commanded to rest; a collective-pitch rotor keeps its
+        # trim collective while it spins down (flat pitch would push it down: twist -12 deg)
+        rotor_off=np.array([[i in d.off and s.thrust_control == "rpm" for i in range(s.n_rotors)] for d in ds]),
         fixed_pitch=np.full(s.n_rotors, fixed_pitch(s) if s.thrust_control == "rpm" else 0.0),
     )
 

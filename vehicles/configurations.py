@@ -196,6 +196,8 @@ def design_all(cfg, pp, base: TrimSetup, rho: float, speeds: tuple[float, ...], 
         pair = (i, opposite(i, n_r))
         tries = (("rotor out", (i,), True), ("opposite off", pair, True), ("yaw given up", (i,), False),
                  ("yaw given up", pair, False))
+        if base.rpm is None:  # a collective-pitch rotor has no speed command to switch it off with
+            tries = tuple(t for t in tries if len(t[1]) == 1)
         found = None
         for strategy, off, yaw in tries:
             found = _attempt(ctx, i, strategy, off, yaw, intact.points)
