@@ -94,7 +94,9 @@ def test_rotor_shaft_break_is_catastrophic_and_one_motor_out_is_not(run_dir):
     shafts, motors = b[label.str.startswith("rshaft")], b[label.str.endswith("no_torque")]
     assert len(shafts) == 2 and len(motors) == 2
     assert (shafts.outcome == "catastrophic").all()
-    assert shafts.decided_by.str.startswith("min_rotor_speed_ratio").all()
+    # the unpowered rotor leaves the rotor-speed metric: what the vehicle does decides (it falls)
+    assert shafts.decided_by.str.startswith("touchdown_speed").all()
+    assert (shafts.touchdown_speed > 3.0).all()
     assert (motors.outcome != "catastrophic").all()
     assert (motors.min_rotor_speed_ratio > 0.9).all()  # the cross-shafts drive the rotor on
 
