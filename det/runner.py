@@ -26,11 +26,12 @@ from vehicles import build, describe, parameter_samples, registry
 
 CHUNK_STEPS = 20  # steps between save checks (1 s at dt 0.05 s)
 CALL_CHUNKS = 100  # chunks per compiled call
-RECORD_EVERY = 20  # record one sample per this many steps
-RECORD_BUCKET = 8  # recorded branches are flown in padded groups of this size
+RECORD_EVERY = CHUNK_STEPS  # record one sample per chunk: the samples are the saves' candidates
+RECORD_BUCKET = 8  # recorded branches per device are flown in padded groups of this size
 RECORD_CALL = 300  # samples per compiled recording call
-SMALL_BUCKET = 8  # slots of the pool when a call has this few live branches (the nominal)
 REFILL_FRACTION = 8  # a call returns to have its slots refilled once 1/REFILL_FRACTION have ended
+POOL_SHRINK = 8  # a pool drains into one of 1/POOL_SHRINK its slots once nothing waits ...
+MIN_POOL = 64  # ... down to this many slots: below, a pool's step costs about as much (bench/README.md)
 
 
 class JaxSimulator:
@@ -50,11 +51,15 @@ class JaxSimulator:
         self.dt_s = dt
         self.batch_size = batch_size
         self.devices = max(1, min(devices, len(jax.devices())))
-        self._programs: dict[tuple[int, int, bool], object] = {}
+        self._programs: dict[tuple, object] = {}
         self.horizon_s = 4.0 * 3600.0  # until the nominal flight tells the mission's length
-        nominal = self.record([self._s0], [fault_set([], self.cfg.n_fault_slots)])[0]
-        self.nominal = nominal
-        self.mission_time_s = float(nominal["t"].iloc[-1])
+        # the nominal flight, flown once: its DataFrame, end state and state at every chunk start
+        # (run() answers the fault-free root from it, saves included)
+        frames, final, chunks = self._record([self._s0], [fault_set([], self.cfg.n_fault_slots)])
+        self.nominal = frames[0]
+        self._nominal = (self._prepare(_rows_of(self._s0, 1), np.zeros(1), self.empty_faults(1)), final, chunks,
+                         {k: v.to_numpy() for k, v in self.nominal.items()})
+        self.mission_time_s = float(self.nominal["t"].iloc[-1])
         self.horizon_s = self.mission_time_s + horizon_margin_s
 
     # -- Simulator protocol -------------------------------------------------------------------
@@ -93,24 +98,31 @@ class JaxSimulator:
             samples=None) -> RunResult:
         t0 = np.asarray(t0)
         rows = [] if samples is None else [r[np.asarray(samples)] for r in self._rows]
-        live = np.flatnonzero(t0 < self.horizon_s)
         states = self._prepare(states, t0, faults)
         save_t = np.asarray(save_times, np.float32)
-        rec_rows = np.array([], np.int64) if record is None else np.flatnonzero(record)
-        sel = lambda tree, i: jax.tree.map(lambda a: np.asarray(a)[i], tree)  # noqa: E731
-        series, finals = None, None
-        if rec_rows.size:
-            frames, finals = self._record([sel(states, i) for i in rec_rows], [sel(faults, i) for i in rec_rows],
-                                          [r[rec_rows] for r in rows])
-            series = [{k: v.to_numpy() for k, v in df.items()} for df in frames]
-        if rec_rows.size and np.isin(live, rec_rows).all():
-            # a recording call: the recording flight already gave every live branch's end state
-            # (saved states are then those at the start: such calls plan no children)
-            s = jax.tree.map(np.array, states)
-            jax.tree.map(lambda dst, src: dst.__setitem__(rec_rows, src), s, finals)
-            saved = _at_every_save(s, save_t.shape[1])
-        else:
-            s, saved = self._fly_pooled(states, faults, save_t, live, on_progress, rows)
+        rec = np.zeros(len(t0), bool) if record is None else np.asarray(record, bool)
+        nominal = self._is_nominal(states, t0, faults, rows)
+        s = jax.tree.map(np.array, states)
+        saved = jax.tree.map(np.array, _at_every_save(states, save_t.shape[1]))
+        series: dict[int, dict] = {}
+        put = lambda dst, i, src: jax.tree.map(lambda d, x: d.__setitem__(i, x), dst, src)  # noqa: E731
+        if nominal.any():  # the fault-free root: the set-up's flight
+            i = np.flatnonzero(nominal)
+            _, final, chunks, frame_cols = self._nominal
+            put(s, i, jax.tree.map(lambda a: np.repeat(a, len(i), 0), final))
+            put(saved, i, _saves(jax.tree.map(lambda a: np.repeat(a, len(i), 0), chunks), save_t[i], self.dt_s))
+            series.update({int(k): frame_cols for k in i[rec[i]]})
+        recorded = np.flatnonzero(rec & ~nominal)
+        if recorded.size:  # a recorded flight also gives the row's end state and saves
+            sel = lambda tree: jax.tree.map(lambda a: np.asarray(a)[recorded], tree)  # noqa: E731
+            frames, final, chunks = self._record(_unstack(sel(states)), _unstack(sel(faults)),
+                                                 [r[recorded] for r in rows])
+            put(s, recorded, final)
+            put(saved, recorded, _saves(chunks, save_t[recorded], self.dt_s))
+            series.update({int(k): {c: v.to_numpy() for c, v in df.items()} for k, df in zip(recorded, frames)})
+        pooled = np.flatnonzero((t0 < self.horizon_s) & ~rec & ~nominal)
+        if pooled.size:
+            self._fly_pooled(s, saved, faults, save_t, pooled, on_progress, rows)
         kinds = np.asarray(self.params.guidance.mission.kind)
         m = s.metrics
         knots = [np.asarray(states.t)[:, None], np.asarray(saved.t), np.asarray(s.t)[:, None]]
@@ -120,36 +132,53 @@ class JaxSimulator:
             finite=np.asarray(s.finite),
             landed=kinds[np.asarray(s.guid.seg)] == Kind.DONE,
             mitigation=np.asarray(s.guid.mode, np.int8),
-            saved=jax.tree.map(np.asarray, saved),
-            timeseries=series,
+            saved=saved,
+            timeseries=[series[int(k)] for k in np.flatnonzero(rec)] if rec.any() else None,
             hazard_t=np.concatenate(knots, axis=1).astype(np.float64),
             hazard=np.concatenate(excess, axis=1).astype(np.float64),
         )
 
     # -- helpers ------------------------------------------------------------------------------
-    def _fly_pooled(self, states, faults: FaultSet, save_t, live, on_progress=None, sampled=()):
-        """Fly the live rows through a pool of compiled slots: a slot whose branch has ended is
-        refilled with the next row, so the cost is the sum of the branches' flights, not the
-        longest one times the batch. Once no row waits and no more than SMALL_BUCKET fly, the
-        rest move to the small pool (compiled for the nominal flight anyway): the last long
-        branches no longer cost a full pool's steps. ``sampled``: the rows' per-sample params
-        leaves (or none). Returns (final states, saved states) of every row."""
-        ptr = np.sum(save_t < np.asarray(states.t)[:, None] - 0.25 * self.dt_s, axis=1).astype(np.int32)
-        rows = {"s": jax.tree.map(np.array, states), "f": faults, "t": save_t,
-                "sv": jax.tree.map(np.array, _at_every_save(states, save_t.shape[1])), "p": ptr,
-                "r": [np.array(r) for r in sampled]}
-        if not len(live):
-            return rows["s"], rows["sv"]
-        pending = list(live)
-        while pending:
-            slots = SMALL_BUCKET if len(pending) <= SMALL_BUCKET else self.batch_size
-            pending = self._fly_pool(rows, pending, slots, on_progress)
-        return rows["s"], rows["sv"]
+    def _is_nominal(self, states, t0, faults: FaultSet, rows) -> np.ndarray:
+        """(B,) bool: rows that are the nominal flight (the initial state at t = 0, no fault,
+        the nominal parameters), which the set-up has flown already."""
+        cand = (np.asarray(t0) == 0.0) & np.all(np.asarray(faults.component) == 0, axis=1)
+        if rows or not cand.any():
+            return np.zeros(len(t0), bool)
+        ref = self._nominal[0]
+        for a, b in zip(jax.tree.leaves(states), jax.tree.leaves(ref)):
+            a = np.asarray(a)
+            cand &= np.all((a == b).reshape(len(a), -1), axis=1)
+        return cand
 
-    def _fly_pool(self, rows: dict, pending: list, slots: int, on_progress=None) -> list:
-        """Fly ``pending`` rows of ``rows`` (updated in place) through ``slots`` slots; returns
-        the rows still in flight when a bigger pool drains to SMALL_BUCKET, their state,
-        saves and save pointer written back to ``rows`` so that they resume from there."""
+    def _tiers(self) -> list[int]:
+        """Slot counts of the pools a batch flies through, largest first (POOL_SHRINK, MIN_POOL)."""
+        tiers = [self.batch_size]
+        while tiers[-1] // POOL_SHRINK >= MIN_POOL and (tiers[-1] // POOL_SHRINK) % self.devices == 0:
+            tiers.append(tiers[-1] // POOL_SHRINK)
+        return tiers
+
+    def _fly_pooled(self, s, saved, faults: FaultSet, save_t, live, on_progress=None, sampled=()) -> None:
+        """Fly the ``live`` rows of ``s`` (final states) and ``saved`` (their saves), both
+        updated in place, through a pool of compiled slots: a slot whose branch has ended is
+        refilled with the next row, so the cost is the sum of the branches' flights, not the
+        longest one times the batch. Once no row waits and the rest fit a pool of 1/POOL_SHRINK
+        the slots (_tiers), they move to it: the last long branches no longer cost a full
+        pool's steps. ``sampled``: the rows' per-sample params leaves (or none)."""
+        ptr = np.sum(save_t < np.asarray(s.t)[:, None] - 0.25 * self.dt_s, axis=1).astype(np.int32)
+        rows = {"s": s, "f": faults, "t": save_t, "sv": saved, "p": ptr, "r": [np.array(r) for r in sampled]}
+        pending, tiers = list(live), self._tiers()
+        slots = min([q for q in tiers if q >= len(pending)], default=tiers[0])
+        while pending:
+            drain = max([q for q in tiers if q < slots], default=0)
+            pending = self._fly_pool(rows, pending, slots, drain, on_progress)
+            slots = drain or slots
+
+    def _fly_pool(self, rows: dict, pending: list, slots: int, drain: int, on_progress=None) -> list:
+        """Fly ``pending`` rows of ``rows`` (updated in place) through ``slots`` slots; with
+        ``drain`` > 0, returns the rows still in flight once nothing waits and no more than
+        ``drain`` fly, their state, saves and save pointer written back to ``rows`` so that
+        they resume from there in a smaller pool."""
         owner = np.full(slots, -1)  # row flown by each slot (-1: empty)
         pool = jax.tree.map(lambda a: np.array(a[np.full(slots, pending[0])]), rows)
 
@@ -168,22 +197,22 @@ class JaxSimulator:
         fn = self._program(slots, rows=bool(rows["r"]))
         while (owner >= 0).any():
             # return to refill once an eighth of the slots has ended, or, with nothing left to
-            # refill, as soon as the rest fit the small pool
+            # refill, as soon as the rest fit the smaller pool
             flying = int(np.sum(owner >= 0))
-            stop = max(1, slots // REFILL_FRACTION) if pending or slots == SMALL_BUCKET else flying - SMALL_BUCKET
+            stop = flying - drain if drain and not pending else max(1, slots // REFILL_FRACTION)
             out = fn(self.params, pool["s"], pool["f"], pool["t"], pool["sv"], pool["p"],
                      np.float32(self.horizon_s), np.int32(max(1, stop)), tuple(pool["r"]))
             pool["s"], pool["sv"], pool["p"] = jax.tree.map(np.array, out)
             st = pool["s"]
             ended = (owner >= 0) & (np.asarray(st.done) | (np.asarray(st.t) >= self.horizon_s))
-            drain = not pending and slots > SMALL_BUCKET and np.sum((owner >= 0) & ~ended) <= SMALL_BUCKET
-            back = (owner >= 0) if drain else ended
+            leave = drain and not pending and np.sum((owner >= 0) & ~ended) <= drain
+            back = (owner >= 0) if leave else ended
             for key in ("s", "sv", "p"):
                 jax.tree.map(lambda dst, src: dst.__setitem__(owner[back], src[back]), rows[key], pool[key])
             free = np.flatnonzero(ended)
             if on_progress is not None and len(free):
                 on_progress(len(free))
-            if drain:
+            if leave:
                 return [int(r) for r in owner[(owner >= 0) & ~ended]]
             refill(free)
         return []
@@ -222,26 +251,43 @@ class JaxSimulator:
         return self._record(starts, faults)[0]
 
     def _record(self, starts: list, faults: list, sampled=()):
-        """(DataFrames, final states with leaves (n, ...)) of a few recorded branches;
-        ``sampled``: their per-sample params leaves (n, ...) (or none)."""
+        """(DataFrames, final states with leaves (n, ...), states at every chunk start with
+        leaves (n, chunks + 1, ...)) of a few recorded branches; ``sampled``: their per-sample
+        params leaves (n, ...) (or none). Flown in padded groups of RECORD_BUCKET per device."""
         n = len(starts)
-        pad = (-n) % RECORD_BUCKET
+        pad = (-n) % (RECORD_BUCKET * self.devices)
         rows = tuple(np.concatenate([r, np.repeat(r[:1], pad, axis=0)]) for r in sampled)
-        row_leaves = self._row_leaves if rows else ()
         st = jax.tree.map(lambda *a: np.stack(a), *(list(starts) + [starts[0]] * pad))
         ft = stack(list(faults) + [fault_set([], self.cfg.n_fault_slots)] * pad)
         st = self._prepare(st, np.zeros(n + pad), ft)
-        parts = []
-        while not parts or not bool(np.all(np.asarray(st.done) | (np.asarray(st.t) >= self.horizon_s))):
-            st, rec = simulate.record_batch(self.cfg, RECORD_CALL, RECORD_EVERY, self.params, st, ft, rows,
-                                            row_leaves=row_leaves)
+        fn = self._recorder(n + pad, bool(rows))
+        parts = [(jax.tree.map(lambda a: np.asarray(a)[:, None], st), None)]
+        while len(parts) == 1 or not bool(np.all(np.asarray(st.done) | (np.asarray(st.t) >= self.horizon_s))):
+            st, rec = fn(self.params, st, ft, rows)
             parts.append(jax.tree.map(np.asarray, rec))
-        states, outs = jax.tree.map(lambda *a: np.concatenate(a, axis=1), *parts)
+        chunks = jax.tree.map(lambda *a: np.concatenate(a, axis=1)[:n], *[p[0] for p in parts])
+        outs = jax.tree.map(lambda *a: np.concatenate(a, axis=1), *[p[1] for p in parts[1:]])
         dp = self.params.plant.drivetrain
         dc = self.cfg.drivetrain
-        frames = [frame(jax.tree.map(lambda a: a[i], states), jax.tree.map(lambda a: a[i], outs),
-                        np.asarray(dp.gear_ratio), dc.rotor_nodes, dc.drive_nodes) for i in range(n)]
-        return frames, jax.tree.map(lambda a: np.asarray(a)[:n], st)
+        at = lambda tree, i, first=0: jax.tree.map(lambda a: a[i, first:], tree)  # noqa: E731
+        frames = [frame(at(chunks, i, 1), at(outs, i), np.asarray(dp.gear_ratio), dc.rotor_nodes, dc.drive_nodes)
+                  for i in range(n)]
+        return frames, jax.tree.map(lambda a: np.asarray(a)[:n], st), chunks
+
+    def _recorder(self, b: int, rows: bool):
+        """The compiled recording call for b rows (RECORD_CALL samples, one per chunk), split
+        over the devices when b divides among them."""
+        key = ("record", b, rows)
+        if key not in self._programs:
+            row_leaves = self._row_leaves if rows else ()
+            run = partial(simulate.record_batch, self.cfg, RECORD_CALL, RECORD_EVERY, row_leaves=row_leaves)
+            if self.devices > 1 and b % self.devices == 0:
+                mesh = Mesh(np.array(jax.devices()[: self.devices]), ("b",))
+                spec = P("b")
+                run = jax.jit(jax.shard_map(run, mesh=mesh, in_specs=(P(), spec, spec, spec),
+                                            out_specs=(spec, spec)))
+            self._programs[key] = run
+        return self._programs[key]
 
 
 def _hazard_params(channels: tuple, spec) -> hz.HazardParams:
@@ -257,3 +303,38 @@ def _hazard_params(channels: tuple, spec) -> hz.HazardParams:
 def _at_every_save(states, n_save: int):
     """State leaves (B, ...) repeated as the saves (B, n_save, ...) of branches not yet flown."""
     return jax.tree.map(lambda a: np.broadcast_to(a[:, None], (a.shape[0], n_save) + a.shape[1:]), states)
+
+
+def _rows_of(state, n: int):
+    """A branch's state leaves repeated as n rows (n, ...)."""
+    return jax.tree.map(lambda a: np.repeat(np.asarray(a)[None], n, axis=0), state)
+
+
+def _unstack(tree) -> list:
+    """Leaves (n, ...) -> n trees of one row each."""
+    n = len(jax.tree.leaves(tree)[0])
+    return [jax.tree.map(lambda a: a[i], tree) for i in range(n)]
+
+
+def _saves(chunks, save_t: np.ndarray, dt: float):
+    """Saves (leaves (n, S, ...)) of n recorded branches, from their states at every chunk start
+    (leaves (n, K, ...), the first the start), taken as ``sim_jax.simulate.run_chunks`` takes
+    them: save time t_s goes to the first chunk start T with t_s < T + span - dt / 4, at most
+    two per chunk, none before the start nor once the branch has ended; those not reached keep
+    the start state."""
+    span = np.float32(CHUNK_STEPS * dt)
+    t = np.asarray(chunks.t, np.float32)
+    limit = (t + span) - np.float32(0.25 * dt)
+    flying = np.argmax(np.asarray(chunks.done), axis=1)  # chunk starts before the end
+    flying[~np.asarray(chunks.done).any(axis=1)] = t.shape[1]
+    idx = np.zeros(save_t.shape, np.int64)
+    for i in range(len(t)):
+        k_at, taken = 0, 0
+        for j in np.flatnonzero(~(save_t[i] < t[i, 0] - 0.25 * dt)):
+            k = max(int(np.searchsorted(limit[i], save_t[i, j], side="right")), k_at)
+            k, taken = (k + 1, 0) if k == k_at and taken == 2 else (k, taken if k == k_at else 0)
+            if k >= flying[i]:
+                break
+            idx[i, j], k_at, taken = k, k, taken + 1
+    rows = np.arange(len(t))[:, None]
+    return jax.tree.map(lambda a: a[rows, idx], chunks)

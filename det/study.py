@@ -80,7 +80,7 @@ class RunSpec:
     devices: int = 1  # devices the runner spreads a batch over
     record_worst: int = 3  # trajectories kept of the N worst branches per class
     dt: float = 0.05  # vehicle integration step [s]
-    slots: int = 1024  # branches flown at once by the compiled program (a call's rows queue for them)
+    slots: int = 256  # branches flown at once by the compiled program (a call's rows queue for them; bench/README.md)
 
 
 @dataclass(frozen=True)

@@ -43,7 +43,7 @@ def test_flagship_study_loads():
         s.run.slots,
         s.run.devices,
         s.run.dt,
-    ) == ("quad_electric", "ndarc", 2, 8192, 1024, 2, 0.1)
+    ) == ("quad_electric", "ndarc", 2, 8192, 256, 2, 0.1)
 
 
 def test_paths_resolve_against_the_study_file(tmp_path):

@@ -1,0 +1,64 @@
+"""det.runner: the three ways a branch is flown give the same flight and the same saves.
+
+A row is flown in the slot pool (sim_jax.simulate.run_chunks), or recorded (its trajectory is
+wanted), or, for the fault-free root, taken from the set-up's nominal flight; the children of
+a recorded or nominal row start from saves taken from its recorded chunk-start states
+(det.runner._saves), which must be the states the pool saves.
+"""
+import jax
+import numpy as np
+
+from det.runner import _at_every_save
+from sim_jax.faults import fault_set, parse_fault_spec, stack
+
+# two saves fall in one chunk (1 s at dt 0.05), three in the next (the third waits a chunk),
+# the last ones after the shaft break's crash, and one at the horizon
+SAVES = [0.5, 0.9, 2.1, 2.2, 2.3, 12.0, 30.0, 59.0]
+
+
+def _rows(sim, specs):
+    n = len(specs)
+    states = jax.tree.map(lambda a: np.repeat(np.asarray(a)[None], n, 0), sim.initial_state())
+    faults = stack([fault_set([parse_fault_spec(x) for x in s], 3) for s in specs])
+    save = np.array([SAVES + [sim.horizon_s]] * n)
+    return states, np.zeros(n), faults, save
+
+
+def _pooled(sim, states, t0, faults, save):
+    """The rows flown in the pool, whatever they are (the reference)."""
+    prep = sim._prepare(states, t0, faults)
+    s = jax.tree.map(np.array, prep)
+    saved = jax.tree.map(np.array, _at_every_save(prep, save.shape[1]))
+    sim._fly_pooled(s, saved, faults, save.astype(np.float32), np.arange(len(t0)))
+    return s, saved
+
+
+def test_recorded_and_nominal_rows_save_what_the_pool_saves(hover_sim):
+    specs = [[], ["motor1.no_torque@12.3"], ["rshaft2.shaft_break@20"]]
+    args = _rows(hover_sim, specs)
+    final, saved = _pooled(hover_sim, *args)
+    recorded = hover_sim.run(*args, record=np.ones(3, bool))
+    plain = hover_sim.run(*args)  # the root from the set-up's flight, the others pooled
+    assert len(recorded.timeseries) == 3
+    # the chunk rule: two saves a chunk at most, none after the end (the start state stays)
+    np.testing.assert_allclose(saved.t[0, :6], [0.0, 0.0, 2.0, 2.0, 3.0, 12.0], atol=1e-4)
+    assert recorded.metrics["t_end"][2] < 30.0 and np.all(saved.t[2, 6:] == 0.0)
+    for got in (recorded, plain):
+        for a, b in zip(jax.tree.leaves(got.saved), jax.tree.leaves(saved)):
+            np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+        for k in ("t_end", "max_attitude", "min_energy_reserve", "max_altitude_loss"):
+            np.testing.assert_allclose(got.metrics[k], np.asarray(getattr(final.metrics, k)), rtol=1e-5)
+    power = np.asarray(final.metrics.max_motor_power_ratio)
+    assert power[1] > 1.1 * power[0]  # the motor fault acted: the other three carry its share
+
+
+def test_a_later_start_skips_the_saves_before_it(hover_sim):
+    states, t0, faults, save = _rows(hover_sim, [["motor2.no_torque@40"]])
+    mid = hover_sim.run(states, t0, faults, save).saved  # states at every save: start from one
+    start = jax.tree.map(lambda a: a[:, 6], mid)  # the state saved for 30 s
+    t_mid = np.asarray(start.t)
+    final, saved = _pooled(hover_sim, start, t_mid, faults, save)
+    rec = hover_sim.run(start, t_mid, faults, save, record=np.ones(1, bool))
+    assert np.all(saved.t[0, :6] == t_mid[0])  # earlier saves keep the start state
+    for a, b in zip(jax.tree.leaves(rec.saved), jax.tree.leaves(saved)):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
