@@ -27,6 +27,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 
 from sim_jax import faults as F
+from sim_jax.interp import interp
 from sim_jax.faults import Component, Effect
 
 R_GAS = 8.314462618  # molar gas constant [J/(mol K)]
@@ -94,7 +95,7 @@ def initial_battery_state(p: BatteryParams, soc0: float = 1.0) -> BatteryState:
 def open_circuit_voltage(p: BatteryParams, soc) -> jnp.ndarray:
     """Healthy pack Voc [V] at SoC (clipped to [0, 1])."""
     grid = jnp.linspace(0.0, 1.0, p.ocv.shape[0], dtype=p.ocv.dtype)
-    return jnp.interp(jnp.clip(soc, 0.0, 1.0), grid, p.ocv)
+    return interp(jnp.clip(soc, 0.0, 1.0), grid, p.ocv)
 
 
 def resistance(p: BatteryParams, temp, soc) -> jnp.ndarray:

@@ -21,7 +21,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 
 from sim_jax.airframe import body_to_ned
-from sim_jax.linalg import matvec, vecmat
+from sim_jax.linalg import matvec
 from sim_jax.plant import Mech
 
 N_TRACKED = 4  # forward speed, climb rate, lateral position, heading
@@ -70,6 +70,12 @@ def _hat_weights(speeds, v):
     return jnp.minimum(up, down)
 
 
+def _blend(w, rows):
+    """w[0] rows[0] + w[1] rows[1] (one row: w[0] rows[0]), written out: a two-term weighted sum
+    as a reduction is slower on the CPU than the add."""
+    return w[0] * rows[0] if w.shape[0] == 1 else w[0] * rows[0] + w[1] * rows[1]
+
+
 def control_law(cp: ControlParams, integ, m: Mech, extra, ref_vx, ref_climb, dt, config):
     """One LQI update. extra: the regulated states beyond regulated_state(m) (variable RPM: rotor
     speeds and speed integrators; empty otherwise); config: the gain set (configuration()).
@@ -78,10 +84,15 @@ def control_law(cp: ControlParams, integ, m: Mech, extra, ref_vx, ref_climb, dt,
     y = tracked_outputs(m)
     # schedule on the reference speed: the trim of the commanded flight condition is the
     # operating point, so the proportional path drives the vehicle towards it
+    # only the two schedule points around the speed have weight: take just those two (their
+    # weighted sum is the full one's, bit for bit, since the others add exact zeros)
     w = _hat_weights(cp.speeds, ref_vx)
-    k = vecmat(w, cp.gain[config])
+    n_s = cp.speeds.shape[0]
+    i = jnp.clip(jnp.searchsorted(cp.speeds, ref_vx, side="right", method="compare_all") - 1, 0, max(n_s - 2, 0))
+    pair = jnp.stack([i, jnp.minimum(i + 1, n_s - 1)]) if n_s > 1 else jnp.zeros(1, jnp.int32)
+    w2 = w[pair]
+    k, x_trim, u_trim = (_blend(w2, table[config, pair]) for table in (cp.gain, cp.x_trim, cp.u_trim))
     n_x = x.shape[0]
-    x_trim, u_trim = vecmat(w, cp.x_trim[config]), vecmat(w, cp.u_trim[config])
     u = u_trim - matvec(k[:, :n_x], x - x_trim) - matvec(k[:, n_x:], integ)
     err = y - jnp.stack([ref_vx, ref_climb, 0.0 * ref_vx, 0.0 * ref_vx])
     integ = jnp.clip(integ + err * dt, -cp.integ_limit, cp.integ_limit)

@@ -20,7 +20,3 @@ def matvec(a, x):
     """(..., n) @ (n,) -> (...): a @ x as a multiply and a sum over the last axis."""
     return jnp.sum(a * x, axis=-1)
 
-
-def vecmat(w, a):
-    """(n,) @ (n, ...) -> (...): the w-weighted sum of a's rows, in row order."""
-    return jnp.sum(jnp.reshape(w, w.shape + (1,) * (a.ndim - 1)) * a, axis=0)

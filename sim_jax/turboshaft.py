@@ -44,6 +44,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from sim_jax import faults as F
+from sim_jax.interp import interp
 from sim_jax.faults import Component, Effect
 from sim_jax.generator import GENERATOR_ROTOR_INERTIA
 from sim_jax.lqi import lqi_gain
@@ -134,8 +135,8 @@ def steady_fuel_flow(p: TurboshaftParams, power, rho_ratio=1.0) -> jnp.ndarray:
 def _interp_gains(p: TurboshaftParams, pi, sigma):
     """(n, 4) gains at power fractions pi (n,) and density ratio sigma () (bilinear, clamped)."""
     m, g = p.sched_pi.shape[0], p.gain_sigma.shape[0]
-    fi = jnp.interp(pi, p.sched_pi, jnp.arange(m, dtype=pi.dtype))
-    fs = jnp.interp(sigma, p.gain_sigma, jnp.arange(g, dtype=pi.dtype))
+    fi = interp(pi, p.sched_pi, jnp.arange(m, dtype=pi.dtype))
+    fs = interp(sigma, p.gain_sigma, jnp.arange(g, dtype=pi.dtype))
     i0 = jnp.clip(jnp.floor(fi).astype(jnp.int32), 0, m - 2)
     j0 = jnp.clip(jnp.floor(fs).astype(jnp.int32), 0, g - 2)
     wi, wj = (fi - i0)[:, None, None], fs - j0
@@ -155,7 +156,7 @@ def initial_turboshaft_state(p: TurboshaftParams, n: int, power, rho_ratio=1.0) 
     p_av = p.p_mrp * lapse(jnp.asarray(rho_ratio, jnp.float32))
     pw = jnp.broadcast_to(jnp.minimum(jnp.asarray(power, jnp.float32), p_av), (n,))
     pi = pw / p_av
-    ng = jnp.interp(pi, p.sched_pi, p.sched_ng)
+    ng = interp(pi, p.sched_pi, p.sched_ng)
     return TurboshaftState(ng, pw, pw, jnp.zeros((n,), jnp.float32), jnp.zeros((n,), bool))
 
 
@@ -189,15 +190,15 @@ def turboshaft_step(
     tripped = s.tripped | (n_p > p.overspeed * p.np_rated)
     failed = F.since_onset(faults, Component.ENGINE, Effect.FAILURE, n, t) >= 0.0
     off = failed | F.active(faults, Component.ENGINE, Effect.FLAMEOUT, n, t) | tripped
-    q0 = p_av * jnp.interp(s.ng, p.sched_ng, p.sched_pi)
-    tau_g = jnp.interp(q0 / p_av, p.sched_pi, p.sched_tau) / rho_ratio**TAU_EXP
+    q0 = p_av * interp(s.ng, p.sched_ng, p.sched_pi)
+    tau_g = interp(q0 / p_av, p.sched_pi, p.sched_tau) / rho_ratio**TAU_EXP
     k = _interp_gains(p, q0 / p_av, rho_ratio)
     err = n_p - np_ref
     raw = s.trim - k[:, 0] * (q0 - s.power) - k[:, 2] * err
     hi = jnp.minimum(p_lim, q0 + p.accel_margin * p_av)
     lo = jnp.minimum(jnp.maximum(0.0, q0 - p.accel_margin * p_av), hi)  # flight idle: no power
     u = jnp.where(off, 0.0, jnp.clip(raw, lo, hi))
-    ng_t = jnp.where(off, 0.0, jnp.interp(u / p_av, p.sched_pi, p.sched_ng))
+    ng_t = jnp.where(off, 0.0, interp(u / p_av, p.sched_pi, p.sched_ng))
     ng = ng_t + (s.ng - ng_t) * jnp.exp(-dt / tau_g)
     power = jnp.where(off, 0.0, jnp.maximum(_lags(q0, u, s.power, tau_g, p.tau_p, dt), 0.0))
     pushing = ((raw > hi) & (err < 0.0)) | ((raw < lo) & (err > 0.0))
