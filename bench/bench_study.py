@@ -8,6 +8,8 @@ minutes per study on 2 cores). For each study it prints:
   study         the engine's wall time and its rate, branch_steps / wall_time_s (manifest.json)
   ratio         study rate / kernel rate
   stages        where the engine's wall time went (manifest stage_seconds)
+  pool          the pool's calls (compile included) and the share of its slot-steps that flew a
+                live branch (the rest: slots whose branch had ended, waiting for the call to return)
 The report is not built (``det report DIR`` builds it; it is not part of the engine's time).
 """
 from __future__ import annotations
@@ -52,10 +54,13 @@ def bench(path: str, out: Path | None = None) -> dict:
         run_study(study, sim, list(cat.modes), folder)  # progress lines on stderr
         manifest = json.loads((folder / "manifest.json").read_text())
     rate = manifest["branch_steps"] / manifest["wall_time_s"]
+    pool = sim.pool_stats
     return {"study": study.study.name, "branches": manifest["n_branches"], "setup_s": setup,
             "kernel_compile_s": compile_s, "kernel": kernel, "wall_s": manifest["wall_time_s"],
             "branch_steps": manifest["branch_steps"], "rate": rate, "ratio": rate / kernel,
-            "stages": manifest.get("stage_seconds", {})}
+            "stages": manifest.get("stage_seconds", {}),
+            "busy": pool["live_steps"] / max(pool["slot_steps"], 1.0), "pool_calls": pool["calls"],
+            "pool_s": pool["seconds"]}
 
 
 def main() -> None:
@@ -71,7 +76,8 @@ def main() -> None:
         print(f"{r['study']}: {r['branches']:,} branches, {r['branch_steps'] / 1e6:.1f} M branch-steps; set-up "
               f"{r['setup_s']:.1f} s; kernel {r['kernel']:,.0f} branch-steps/s (compiled in {r['kernel_compile_s']:.1f} s); "
               f"study {r['wall_s']:.1f} s at {r['rate']:,.0f} branch-steps/s = {100 * r['ratio']:.0f} % of the kernel"
-              + (f"; stages: {stages}" if stages else ""))
+              + (f"; stages: {stages}" if stages else "")
+              + f"; pool: {r['pool_calls']} calls, {r['pool_s']:.1f} s, {100 * r['busy']:.0f} % of slot-steps live")
 
 
 if __name__ == "__main__":

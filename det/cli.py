@@ -47,6 +47,9 @@ def cmd_run(args) -> int:
         return _write_error(out, err)
     print(f"{study.study.name}: trimming {study.vehicle.name}, designing its controller and flying the "
           f"nominal {study.mission.name} mission", flush=True)
+    import time
+
+    t_setup = time.perf_counter()
     try:
         sim = _simulator(args, study, cat, wind)
     except ImportError as err:
@@ -55,11 +58,12 @@ def cmd_run(args) -> int:
     except (ConnectionError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    print(f"nominal flight: {sim.mission_time_s:.0f} s; {len(cat.modes)} fault modes", flush=True)
+    setup_s = time.perf_counter() - t_setup
+    print(f"nominal flight: {sim.mission_time_s:.0f} s; {len(cat.modes)} fault modes (set-up {setup_s:.0f} s)", flush=True)
 
     def finish(out: Path) -> None:
         write_static_dynamic(out, cat, select_modes(list(cat.modes), study.faults))
-        _record_command(out, args)
+        _record_command(out, args, setup_s)
         if not args.no_report:
             from reports.build import build_report
 
@@ -124,8 +128,10 @@ def _write_error(out: Path, err: OSError) -> int:
     return 1
 
 
-def _record_command(out: Path, args) -> None:
-    """Add the reproduction command to the run's manifest.json (read by the report)."""
+def _record_command(out: Path, args, setup_s: float) -> None:
+    """Add the reproduction command and the simulator's set-up time (trim, controller design,
+    nominal flight, compile included; the engine's ``wall_time_s`` starts after it) to the
+    run's manifest.json (read by the report)."""
     import json
     import shlex
 
@@ -138,6 +144,7 @@ def _record_command(out: Path, args) -> None:
         parts += ["--backend", args.backend] + (["--address", args.address] if args.address else [])
         parts += ["--actors", str(args.actors)] if args.actors else []
     manifest["command"] = shlex.join(parts + ["--out", str(out)])
+    manifest["simulator_set_up_s"] = round(setup_s, 3)
     write_json(path, manifest)
 
 

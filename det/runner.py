@@ -8,6 +8,7 @@ the samples change (sim_jax.simulate rows).
 """
 from __future__ import annotations
 
+import time
 from functools import partial
 
 import jax
@@ -52,6 +53,8 @@ class JaxSimulator:
         self.batch_size = batch_size
         self.devices = max(1, min(devices, len(jax.devices())))
         self._programs: dict[tuple, object] = {}
+        # pool calls so far: slot-steps computed, branch-steps of live branches among them, seconds
+        self.pool_stats = {"calls": 0, "slot_steps": 0.0, "live_steps": 0.0, "seconds": 0.0}
         self.horizon_s = 4.0 * 3600.0  # until the nominal flight tells the mission's length
         # the nominal flight, flown once: its DataFrame, end state and state at every chunk start
         # (run() answers the fault-free root from it, saves included)
@@ -200,10 +203,12 @@ class JaxSimulator:
             # refill, as soon as the rest fit the smaller pool
             flying = int(np.sum(owner >= 0))
             stop = flying - drain if drain and not pending else max(1, slots // REFILL_FRACTION)
+            t_in, clock = np.asarray(pool["s"].t), time.perf_counter()
             out = fn(self.params, pool["s"], pool["f"], pool["t"], pool["sv"], pool["p"],
                      np.float32(self.horizon_s), np.int32(max(1, stop)), tuple(pool["r"]))
             pool["s"], pool["sv"], pool["p"] = jax.tree.map(np.array, out)
             st = pool["s"]
+            self._count(slots, np.asarray(st.t) - t_in, owner >= 0, time.perf_counter() - clock)
             ended = (owner >= 0) & (np.asarray(st.done) | (np.asarray(st.t) >= self.horizon_s))
             leave = drain and not pending and np.sum((owner >= 0) & ~ended) <= drain
             back = (owner >= 0) if leave else ended
@@ -216,6 +221,16 @@ class JaxSimulator:
                 return [int(r) for r in owner[(owner >= 0) & ~ended]]
             refill(free)
         return []
+
+    def _count(self, slots: int, advanced: np.ndarray, owned: np.ndarray, seconds: float) -> None:
+        """Add a pool call to pool_stats: its steps (the longest advance) times its slots, and
+        the steps its branches flew (bench/bench_study.py reports the ratio)."""
+        st = self.pool_stats
+        steps = np.rint(advanced / self.dt_s)
+        st["calls"] += 1
+        st["slot_steps"] += float(slots * steps.max(initial=0.0))
+        st["live_steps"] += float(steps[owned].sum())
+        st["seconds"] += seconds
 
     def _prepare(self, states, t0, faults: FaultSet):
         """Padding rows (t0 past the horizon) end at once; branches whose first fault is still

@@ -56,6 +56,8 @@ def test_run_writes_the_folder_the_report_reads(run_dir):
     names = (man["study"], man["vehicle"], man["mission"])
     assert names == ("tiny_real", "quad_electric", "hover:30")
     assert man["n_branches"] == len(table(run_dir, "branches.parquet")) == 1 + 5
+    # what the user waits for: the simulator's set-up (trim, nominal flight) before the engine's wall
+    assert 0.0 < man["simulator_set_up_s"] and 0.0 < man["wall_time_s"]
 
 
 def test_manifest_carries_the_vehicle_and_its_efficiency_map(run_dir):
