@@ -16,6 +16,7 @@ def _devices_env(n: int) -> None:
 
 def cmd_run(args) -> int:
     import dataclasses
+    import time
 
     from det.engine import run_study
     from det.results import RunFolderError, check_free
@@ -47,8 +48,6 @@ def cmd_run(args) -> int:
         return _write_error(out, err)
     print(f"{study.study.name}: trimming {study.vehicle.name}, designing its controller and flying the "
           f"nominal {study.mission.name} mission", flush=True)
-    import time
-
     t_setup = time.perf_counter()
     try:
         sim = _simulator(args, study, cat, wind)

@@ -83,9 +83,9 @@ def control_law(cp: ControlParams, integ, m: Mech, extra, ref_vx, ref_climb, dt,
     x = jnp.concatenate([regulated_state(m), extra])
     y = tracked_outputs(m)
     # schedule on the reference speed: the trim of the commanded flight condition is the
-    # operating point, so the proportional path drives the vehicle towards it
-    # only the two schedule points around the speed have weight: take just those two (their
-    # weighted sum is the full one's, bit for bit, since the others add exact zeros)
+    # operating point, so the proportional path drives the vehicle towards it. Only the two
+    # schedule points around the speed have weight, so only they are blended (the same sum as
+    # over all points up to rounding: the compiler may fuse the two-term sum into an FMA)
     w = _hat_weights(cp.speeds, ref_vx)
     n_s = cp.speeds.shape[0]
     i = jnp.clip(jnp.searchsorted(cp.speeds, ref_vx, side="right", method="compare_all") - 1, 0, max(n_s - 2, 0))
