@@ -9,7 +9,7 @@ the samples change (sim_jax.simulate rows).
 from __future__ import annotations
 
 import time
-from functools import partial
+from functools import cache, partial
 
 import jax
 import numpy as np
@@ -52,7 +52,6 @@ class JaxSimulator:
         self.dt_s = dt
         self.batch_size = batch_size
         self.devices = max(1, min(devices, len(jax.devices())))
-        self._programs: dict[tuple, object] = {}
         # pool calls so far: slot-steps computed, branch-steps of live branches among them, seconds
         self.pool_stats = {"calls": 0, "slot_steps": 0.0, "live_steps": 0.0, "seconds": 0.0}
         self.horizon_s = 4.0 * 3600.0  # until the nominal flight tells the mission's length
@@ -245,21 +244,12 @@ class JaxSimulator:
 
     def _program(self, b: int, n_chunks: int = CALL_CHUNKS, rows: bool = False):
         """The compiled call for b slots: n_chunks x CHUNK_STEPS steps, split over the devices;
-        with ``rows``, the sampled params leaves per row (made once per kind: a new jit wrapper
-        would trace the vehicle again)."""
-        key = (b, n_chunks, rows)
-        if key not in self._programs:
-            self._programs[key] = self._make_program(b, n_chunks, self._row_leaves if rows else ())
-        return self._programs[key]
+        with ``rows``, the sampled params leaves per row."""
+        return _compiled(self.cfg, "pool", n_chunks, self._row_leaves if rows else (), self._split(b))
 
-    def _make_program(self, b: int, n_chunks: int, row_leaves: tuple[int, ...]):
-        if self.devices > 1 and b % self.devices == 0:
-            run = partial(simulate.run_chunks, self.cfg, n_chunks, CHUNK_STEPS, "b", row_leaves=row_leaves)
-            mesh = Mesh(np.array(jax.devices()[: self.devices]), ("b",))
-            spec = P("b")
-            return jax.jit(jax.shard_map(run, mesh=mesh, in_specs=(P(), spec, spec, spec, spec, spec, P(), P(), spec),
-                                         out_specs=(spec, spec, spec)))
-        return partial(simulate.run_chunks, self.cfg, n_chunks, CHUNK_STEPS, None, row_leaves=row_leaves)
+    def _split(self, b: int) -> int:
+        """Devices a batch of b rows is split over (one when b does not divide among them)."""
+        return self.devices if b % self.devices == 0 else 1
 
     def record(self, starts: list, faults: list) -> list:
         """Fly a few branches with decimated recording; one DataFrame per branch."""
@@ -290,19 +280,29 @@ class JaxSimulator:
         return frames, jax.tree.map(lambda a: np.asarray(a)[:n], st), chunks
 
     def _recorder(self, b: int, rows: bool):
-        """The compiled recording call for b rows (RECORD_CALL samples, one per chunk), split
-        over the devices when b divides among them."""
-        key = ("record", b, rows)
-        if key not in self._programs:
-            row_leaves = self._row_leaves if rows else ()
-            run = partial(simulate.record_batch, self.cfg, RECORD_CALL, RECORD_EVERY, row_leaves=row_leaves)
-            if self.devices > 1 and b % self.devices == 0:
-                mesh = Mesh(np.array(jax.devices()[: self.devices]), ("b",))
-                spec = P("b")
-                run = jax.jit(jax.shard_map(run, mesh=mesh, in_specs=(P(), spec, spec, spec),
-                                            out_specs=(spec, spec)))
-            self._programs[key] = run
-        return self._programs[key]
+        """The compiled recording call for b rows (RECORD_CALL samples, one per chunk)."""
+        return _compiled(self.cfg, "record", RECORD_CALL, self._row_leaves if rows else (), self._split(b))
+
+
+@cache
+def _compiled(cfg, kind: str, n: int, row_leaves: tuple[int, ...], devices: int):
+    """The program of ``kind`` for a vehicle configuration, shared by every simulator of it
+    (a jit wrapper traces once per shape; a new wrapper would trace the vehicle again):
+    "pool", sim_jax.simulate.run_chunks of n chunks, or "record", record_batch of n samples;
+    split over ``devices`` host devices with shard_map when more than one."""
+    axis = "b" if devices > 1 else None
+    if kind == "pool":
+        run = partial(simulate.run_chunks, cfg, n, CHUNK_STEPS, axis, row_leaves=row_leaves)
+        # (p, s0, f, save_t, saved, ptr, t_end, stop, rows) -> (states, saved, ptr)
+        shared, ins, outs = (0, 6, 7), 9, 3
+    else:
+        run = partial(simulate.record_batch, cfg, n, RECORD_EVERY, row_leaves=row_leaves)
+        shared, ins, outs = (0,), 4, 2  # (p, s0, f, rows) -> (final states, records)
+    if axis is None:
+        return run
+    mesh = Mesh(np.array(jax.devices()[:devices]), (axis,))
+    in_specs = tuple(P() if i in shared else P(axis) for i in range(ins))
+    return jax.jit(jax.shard_map(run, mesh=mesh, in_specs=in_specs, out_specs=(P(axis),) * outs))
 
 
 def _hazard_params(channels: tuple, spec) -> hz.HazardParams:
