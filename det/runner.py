@@ -43,7 +43,7 @@ class JaxSimulator:
                  hazard_channels: tuple = ()):
         """hazard_channels: (Component, slot, fault_catalog.hazard.Hazard) the carry integrates."""
         self.spec = registry.spec(vehicle)
-        self.cfg = build.config(self.spec, dt)
+        self.cfg = build.config(self.spec, dt, wind)
         self.hazard_channels = tuple(hazard_channels)
         hp = _hazard_params(self.hazard_channels, self.spec)
         self.params = build.vehicle_params(self.spec, mission, wind)._replace(hazard=hp)

@@ -42,6 +42,8 @@ class VehicleConfig:
     thrust_control: str = "collective"  # key of THRUST_CONTROLS: what the rotor commands set
     dt: float = 0.02  # vehicle step [s]
     n_fault_slots: int = 3  # K: fault events per branch
+    turbulence: bool = True  # False in air without Dryden turbulence (zero intensities): the
+    # noise is not drawn and the turbulence state stays zero, as drawing it would leave it
 
 
 class VehicleParams(NamedTuple):
@@ -196,11 +198,13 @@ def _max_or_zero(x, like):
     return jnp.zeros((), like.dtype) if x is None else jnp.max(x)
 
 
-def _environment(p: VehicleParams, s: VehicleState, h, v_ned, dt):
+def _environment(cfg: VehicleConfig, p: VehicleParams, s: VehicleState, h, v_ned):
     """(air density [kg/m^3], wind NED [m/s], new turbulence state) at height h [m] and
     inertial velocity v_ned [m/s]."""
     rho, _, _ = atmosphere.isa(p.ground_altitude + h, p.delta_isa)
-    turb = atmosphere.dryden_step(p.wind, s.turb, jnp.linalg.norm(v_ned - p.wind.steady), h, s.k, dt)
+    turb = s.turb
+    if cfg.turbulence:  # static: in calm air the PRNG's two loops per step are not compiled in
+        turb = atmosphere.dryden_step(p.wind, s.turb, jnp.linalg.norm(v_ned - p.wind.steady), h, s.k, cfg.dt)
     return rho, p.wind.steady + atmosphere.gust(p.wind, s.t) + turb, turb
 
 
@@ -219,7 +223,7 @@ def step(cfg: VehicleConfig, p: VehicleParams, s: VehicleState, f: FaultSet):
     dp = p.plant.drivetrain
     h = -m.body.pos[2]
     v_ned = body_to_ned(m.body.euler) @ m.body.vel
-    rho, wind, turb = _environment(p, s, h, v_ned, dt)
+    rho, wind, turb = _environment(cfg, p, s, h, v_ned)
     contact = (h <= 0.0) & (v_ned[2] > 0.05)
     rotor_nodes = jnp.array(dcfg.rotor_nodes)
     lost = lost_rotors(dcfg, f, t)

@@ -61,16 +61,41 @@ def test_ndarc_leg2_follows_the_profile(leg2):
     assert cruise["ground_speed"].iloc[-1] == pytest.approx(SPEC.cruise_speed, rel=0.03)
 
 
-def test_lateral_gust_is_rejected():
+def test_lateral_gust_in_light_turbulence_is_rejected(hover_sim):
     from det.runner import JaxSimulator
     from det.wind import parse_wind
 
-    sim = JaxSimulator("quad_electric", "hover:60", batch_size=8, devices=1, wind=parse_wind("gust=0,6,0@10+3"))
+    sim = JaxSimulator("quad_electric", "hover:60", batch_size=8, devices=1,
+                       wind=parse_wind("gust=0,6,0@10+3;turbulence=0.5@7"))
+    assert sim.cfg.turbulence and not hover_sim.cfg.turbulence  # calm air compiles no noise
     df = sim.nominal
     assert np.degrees(df["phi"].abs().max()) < 10.0
     late = df[df["t"] > 50]
     assert late["y"].abs().max() < 1.5 and np.degrees(late["phi"].abs().max()) < 1.0
     assert (df["altitude"] - df["altitude"].iloc[0]).abs().max() < 2.0
+    calm = hover_sim.nominal  # before the gust: calm air holds the attitude, turbulence buffets it
+    for angle in ("phi", "theta"):  # peak to peak [rad]: calm 1e-5 at most, turbulent 5e-4 (measured)
+        assert np.ptp(calm[angle][calm["t"] < 10]) < 1e-4 < np.ptp(df[angle][df["t"] < 10])
+
+
+def test_dryden_turbulence_has_its_intensity_and_correlation():
+    """The discretised first-order Dryden process: stationary standard deviation sigma on each
+    axis, lag correlation exp(-V tau / L) (MIL-F-8785C scale lengths)."""
+    sigma, v, h, dt, n = np.float32([1.0, 1.5, 0.7]), 30.0, 30.0, 0.05, 4000
+    w = atmosphere.calm_wind()._replace(turb_sigma=sigma)
+    scale = np.asarray(atmosphere.dryden_scales(h))
+
+    def flight(seed):
+        w_seed = w._replace(turb_seed=seed)
+        x0 = sigma * jax.random.normal(jax.random.PRNGKey(seed + 1000), (3,))  # a stationary start
+        body = lambda x, k: (atmosphere.dryden_step(w_seed, x, v, h, k, dt),) * 2  # noqa: E731
+        return jax.lax.scan(body, x0, np.arange(n, dtype=np.int32))[1]
+
+    x = np.asarray(jax.jit(jax.vmap(flight))(np.arange(64, dtype=np.int32)))  # (64, n, 3)
+    np.testing.assert_allclose(x.std(axis=(0, 1)), sigma, rtol=0.06)
+    lag = 40  # 2 s: 0.4 of the correlation time L / V along and across, 2 of the vertical one
+    rho = (x[:, lag:] * x[:, :-lag]).mean(axis=(0, 1)) / x.var(axis=(0, 1))
+    np.testing.assert_allclose(rho, np.exp(-v * lag * dt / scale), atol=0.05)
 
 
 def test_batched_equals_one_by_one(hover_sim):

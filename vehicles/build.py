@@ -374,9 +374,11 @@ def power_params(s: VehicleSpec):
     return HybridParams(electric_params(s), eng, gen, ems_params(s), fuel)
 
 
-def config(s: VehicleSpec, dt: float = 0.02) -> VehicleConfig:
+def config(s: VehicleSpec, dt: float = 0.02, wind: atmosphere.WindParams | None = None) -> VehicleConfig:
+    """The static settings of vehicle s at step dt [s] in ``wind`` (calm when None)."""
+    turbulent = wind is not None and bool(np.any(np.asarray(wind.turb_sigma) != 0))
     return VehicleConfig(name=s.name, drivetrain=drivetrain_config(s), powertrain=s.powertrain,
-                         thrust_control=s.thrust_control, dt=dt)
+                         thrust_control=s.thrust_control, dt=dt, turbulence=turbulent)
 
 
 def vehicle_params(s: VehicleSpec, mission_name: str, wind: atmosphere.WindParams | None = None) -> VehicleParams:
