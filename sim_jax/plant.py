@@ -12,7 +12,7 @@ import jax.numpy as jnp
 
 from sim_jax.airframe import AirframeParams, RigidBody, body_to_ned, fuselage_drag, rigid_body_derivative
 from sim_jax.rotor import RotorLoads, RotorParams, rotor_loads
-from sim_jax.transmission import DrivetrainConfig, DrivetrainParams, node_acceleration
+from sim_jax.transmission import DrivetrainConfig, DrivetrainParams, node_acceleration, node_torque
 
 
 class Mech(NamedTuple):
@@ -61,9 +61,7 @@ def plant_derivative(cfg: DrivetrainConfig, p: PlantParams, m: Mech, u: PlantInp
     moment = jnp.sum(rl.moment, axis=0)
     body_dot = rigid_body_derivative(p.airframe, m.body, force, moment)
     dp = p.drivetrain
-    torque = jnp.zeros(cfg.n_nodes, dtype=m.omega.dtype)
-    torque = torque.at[jnp.array(cfg.rotor_nodes)].add(-rl.torque / u.rotor_eta)
-    torque = torque.at[jnp.array(cfg.drive_nodes)].add(u.drive_torque * dp.gear_ratio * u.drive_eta)
+    torque = node_torque(cfg, -rl.torque / u.rotor_eta, u.drive_torque * dp.gear_ratio * u.drive_eta)
     omega_dot = node_acceleration(u.reach, dp.inertia, torque)
     return Mech(body_dot, rl.flap_dot, omega_dot)
 

@@ -149,9 +149,25 @@ def groups(cfg: DrivetrainConfig, intact) -> jnp.ndarray:
     return jnp.asarray(connected(cfg), dtype) * jnp.prod(1.0 - jnp.asarray(path_links(cfg), dtype) * broken, axis=-1)
 
 
+def node_torque(cfg: DrivetrainConfig, rotor_torque, drive_torque) -> jnp.ndarray:
+    """(n_nodes,) rotor-equivalent torque on each node [N m]: rotor_torque (n_rotors,) at the
+    rotor nodes, drive_torque (n_drives,) at the drive nodes (summed where they share one).
+    Built from the static node lists, not by a scatter: a scatter under vmap is a loop on the
+    CPU (four per step in the RK4; measured 13 % of the step at 128 slots)."""
+    zero = jnp.zeros((), rotor_torque.dtype)
+    at = [[] for _ in range(cfg.n_nodes)]
+    for nodes, torque in ((cfg.rotor_nodes, rotor_torque), (cfg.drive_nodes, drive_torque)):
+        for j, node in enumerate(nodes):
+            at[node].append(torque[j])
+    return jnp.stack([sum(parts[1:], parts[0]) if parts else zero for parts in at])
+
+
 def node_acceleration(reach, inertia, torque):
-    """(n_nodes,) rotor-equivalent acceleration [rad/s^2] of each node's rigid group."""
-    return matvec(reach, torque) / matvec(reach, inertia)
+    """(n_nodes,) rotor-equivalent acceleration [rad/s^2] of each node's rigid group. The
+    torques are the branch's own, so ``reach @ torque`` is a per-branch product under vmap
+    (the same bits in any batch, sim_jax/linalg.py; 19 % of the step faster than a multiply and
+    sum at 128 slots); the inertias are shared, so their sum is a multiply and sum."""
+    return (reach @ torque) / matvec(reach, inertia)
 
 
 def group_ids(reach) -> jnp.ndarray:

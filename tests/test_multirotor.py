@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sim_jax.faults import Component, Effect, FaultEvent, fault_set, parse_fault_spec
-from sim_jax.transmission import groups, independent, link_intact
+from sim_jax.transmission import groups, independent, link_intact, node_acceleration, node_torque
 from sim_jax.vehicle import lost_rotors, unloaded_drives
 from vehicles import build, registry, rotor_response
 from vehicles.configurations import opposite
@@ -132,3 +132,29 @@ def test_nominal_leg2_follows_the_profile(name):
     torque = df[[f"motor_torque_{i}" for i in range(1, s.n_rotors + 1)]].to_numpy()
     continuous = s.motors.mcp / s.motors.rated_speed
     assert torque.max() <= 2.0 * continuous
+
+
+@pytest.mark.parametrize("vehicle", ["quad_electric", "quad_turboshaft", "hexa_vp"])
+def test_each_rigid_group_balances_its_torque_and_angular_momentum(vehicle):
+    """Torques placed on their nodes (rotors' and drives'), then every group of nodes turning
+    together accelerates as one: J_group * acc = its summed torque; a broken rotor shaft splits
+    its rotor off to spin up on its own torque."""
+    dcfg = build.drivetrain_config(registry.spec(vehicle))
+    rng = np.random.default_rng(3)
+    inertia = rng.uniform(0.5, 5.0, dcfg.n_nodes).astype(np.float32)
+    tq_r = rng.uniform(-300, -100, len(dcfg.rotor_nodes)).astype(np.float32)
+    tq_d = rng.uniform(100, 400, len(dcfg.drive_nodes)).astype(np.float32)
+    torque = np.asarray(node_torque(dcfg, tq_r, tq_d))
+    expect = np.zeros(dcfg.n_nodes, np.float32)
+    np.add.at(expect, list(dcfg.rotor_nodes), tq_r)
+    np.add.at(expect, list(dcfg.drive_nodes), tq_d)
+    np.testing.assert_array_equal(torque, expect)
+    shaft = fault_set([parse_fault_spec("rshaft3.shaft_break@10")], 3)
+    for faults in (fault_set([], 3), shaft):
+        reach = np.asarray(groups(dcfg, link_intact(dcfg, faults, 11.0)), np.float32)
+        acc = np.asarray(node_acceleration(reach, inertia, torque))
+        for row in np.unique(reach, axis=0):  # one row per group
+            g = row > 0.5
+            assert np.ptp(acc[g]) <= 1e-5 * np.abs(acc[g]).max()  # the group turns as one
+            assert float(inertia[g] @ acc[g]) == pytest.approx(float(torque[g].sum()), rel=1e-5)
+    assert reach[2, 2] == 1 and reach[2].sum() == 1  # rotor 3 alone on its broken shaft
