@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import os
 
-os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
+from det.xla_env import set_xla_flags
+
+set_xla_flags()  # two host devices, as det run has (det.xla_env)
 
 import argparse  # noqa: E402
 import json  # noqa: E402

@@ -6,12 +6,7 @@ import os
 import sys
 from pathlib import Path
 
-
-def _devices_env(n: int) -> None:
-    """Host devices must be set before JAX starts (DESIGN.md 10: two devices use two cores)."""
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_force_host_platform_device_count" not in flags:
-        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={n}".strip()
+from det.xla_env import set_xla_flags
 
 
 def cmd_run(args) -> int:
@@ -270,7 +265,7 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    _devices_env(2)
+    set_xla_flags()  # before JAX starts: two host devices (DESIGN.md 10), det.xla_env
     # compiled programs are cached across runs (the second `det run` of a vehicle skips ~30 s)
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(Path.home() / ".cache" / "uam-det" / "jax"))
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")

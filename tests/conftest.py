@@ -2,7 +2,9 @@
 the branch and rotor axes fails loudly) and JAX's persistent compilation cache."""
 import os
 
-os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
+from det.xla_env import set_xla_flags
+
+set_xla_flags()  # two host devices, as det run has (det.xla_env)
 
 import jax  # noqa: E402
 
