@@ -111,42 +111,44 @@ def link_intact(cfg: DrivetrainConfig, faults: FaultSet, t, acting=active) -> jn
 
 
 @lru_cache(maxsize=16)
-def path_links(cfg: DrivetrainConfig) -> np.ndarray:
-    """(n_nodes, n_nodes, n_links) 0/1: the links on the path between two nodes. Drivetrains are
-    forests (every power path is unique), so two nodes turn together iff all of them hold; nodes
-    with no path between them (separate trees) never do."""
+def hung(cfg: DrivetrainConfig) -> tuple[tuple[int, ...], tuple[tuple[int, int, int], ...]]:
+    """The drivetrain forest hung from a static root per tree (its lowest node): (roots,
+    (parent, child, link) for every other node, each parent before its children)."""
     g = nx.Graph()
     g.add_nodes_from(range(cfg.n_nodes))
     for k, ln in enumerate(cfg.links):
         g.add_edge(ln.a, ln.b, k=k)
     if not nx.is_forest(g):
         raise ValueError(f"drivetrain {cfg} has a loop: power paths must be unique")
-    out = np.zeros((cfg.n_nodes, cfg.n_nodes, len(cfg.links)))
-    for i, paths in nx.all_pairs_shortest_path(g):
-        for j, nodes in paths.items():
-            for a, b in zip(nodes[:-1], nodes[1:]):
-                out[i, j, g.edges[a, b]["k"]] = 1.0
-    return out
+    roots = tuple(min(tree) for tree in nx.connected_components(g))
+    edges = tuple((a, b, g.edges[a, b]["k"]) for r in roots for a, b in nx.bfs_edges(g, r))
+    return roots, edges
 
 
-@lru_cache(maxsize=16)
-def connected(cfg: DrivetrainConfig) -> np.ndarray:
-    """(n_nodes, n_nodes) 0/1: a path of links joins the two nodes (intact or not)."""
-    g = nx.Graph()
-    g.add_nodes_from(range(cfg.n_nodes))
-    g.add_edges_from((ln.a, ln.b) for ln in cfg.links)
-    out = np.zeros((cfg.n_nodes, cfg.n_nodes))
-    for comp in nx.connected_components(g):
-        idx = np.array(sorted(comp))
-        out[np.ix_(idx, idx)] = 1.0
-    return out
+def group_labels(cfg: DrivetrainConfig, intact, nodes: tuple[int, ...] | None = None) -> jnp.ndarray:
+    """(len(nodes),) int32 labels of ``nodes`` (default: all), equal for nodes that turn
+    together: across an intact link a node takes its parent's label, across a broken one its
+    own index. In a forest two nodes share a label iff every link on the path between them
+    holds: one select per node, where a product over
+    every link for every pair of nodes (and a search for each group's lowest node) cost a fifth
+    of the step at 128 slots."""
+    roots, edges = hung(cfg)
+    label = {r: jnp.int32(r) for r in roots}
+    for parent, child, k in edges:
+        label[child] = jnp.where(intact[k], label[parent], jnp.int32(child))
+    return jnp.stack([label[i] for i in (range(cfg.n_nodes) if nodes is None else nodes)])
+
+
+def same_group(a, b) -> jnp.ndarray:
+    """(len(a), len(b)) bool: the nodes labelled a (group_labels) turn with those labelled b."""
+    return a[:, None] == b[None, :]
 
 
 def groups(cfg: DrivetrainConfig, intact) -> jnp.ndarray:
     """(n_nodes, n_nodes) 0/1 matrix: R[i, j] = 1 if nodes i and j turn together."""
     dtype = jnp.result_type(float)  # the default float: float32, or float64 under enable_x64
-    broken = 1.0 - intact.astype(dtype)
-    return jnp.asarray(connected(cfg), dtype) * jnp.prod(1.0 - jnp.asarray(path_links(cfg), dtype) * broken, axis=-1)
+    label = group_labels(cfg, intact)
+    return same_group(label, label).astype(dtype)
 
 
 def node_torque(cfg: DrivetrainConfig, rotor_torque, drive_torque) -> jnp.ndarray:
@@ -168,8 +170,3 @@ def node_acceleration(reach, inertia, torque):
     (the same bits in any batch, sim_jax/linalg.py; 19 % of the step faster than a multiply and
     sum at 128 slots); the inertias are shared, so their sum is a multiply and sum."""
     return (reach @ torque) / matvec(reach, inertia)
-
-
-def group_ids(reach) -> jnp.ndarray:
-    """(n_nodes,) int32: the lowest node index of each node's group (a group label)."""
-    return jnp.argmax(reach > 0.5, axis=1).astype(jnp.int32)

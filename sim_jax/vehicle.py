@@ -142,10 +142,11 @@ ROTOR_LOSS = ((Component.MOTOR, Effect.NO_TORQUE), (Component.MOTOR, Effect.SHOR
 
 
 def _rotor_paths(dcfg: transmission.DrivetrainConfig, f: FaultSet, t) -> jnp.ndarray:
-    """(n_rotors, n_drives) 1 where, as far as the monitor knows (detected faults), drive j is
+    """(n_rotors, n_drives) bool: as far as the monitor knows (detected faults), drive j is
     still joined to rotor i by intact shafts."""
-    reach = transmission.groups(dcfg, transmission.link_intact(dcfg, f, t, detected_effect))
-    return reach[jnp.array(dcfg.rotor_nodes)][:, jnp.array(dcfg.drive_nodes)]
+    intact = transmission.link_intact(dcfg, f, t, detected_effect)
+    return transmission.same_group(transmission.group_labels(dcfg, intact, dcfg.rotor_nodes),
+                                   transmission.group_labels(dcfg, intact, dcfg.drive_nodes))
 
 
 def lost_rotors(dcfg: transmission.DrivetrainConfig, f: FaultSet, t) -> jnp.ndarray:
@@ -155,15 +156,14 @@ def lost_rotors(dcfg: transmission.DrivetrainConfig, f: FaultSet, t) -> jnp.ndar
     dead = jnp.zeros(n_d, bool)
     for comp, eff in ROTOR_LOSS:
         dead = dead | detected_effect(f, comp, eff, n_d, t)
-    path = _rotor_paths(dcfg, f, t)
-    return path @ (~dead).astype(path.dtype) < 0.5
+    return ~jnp.any(_rotor_paths(dcfg, f, t) & ~dead[None, :], axis=1)
 
 
 def unloaded_drives(dcfg: transmission.DrivetrainConfig, f: FaultSet, t) -> jnp.ndarray:
     """(n_drives,) bool: drives the monitor knows turn no rotor any more (their rotor's shaft
     or bearing broke). Their controllers switch them off: a speed loop tuned for the rotor's
     inertia on a bare motor shaft (about 1 % of it) is unstable, and nothing is left to drive."""
-    return jnp.sum(_rotor_paths(dcfg, f, t), axis=0) < 0.5
+    return ~jnp.any(_rotor_paths(dcfg, f, t), axis=0)
 
 
 def _mitigation(p: VehicleParams, f: FaultSet, t, config):
@@ -237,10 +237,11 @@ def step(cfg: VehicleConfig, p: VehicleParams, s: VehicleState, f: FaultSet):
         integ, command, _ = controller.control_law(p.control, s.integ, m, thrust.feedback(m, rotor_nodes, s.power),
                                                    ref.vx, ref.climb, dt, config)
         collective, omega_ref = thrust.rotor_inputs(p.control, command, dp.omega_nominal)
-    reach = transmission.groups(dcfg, transmission.link_intact(dcfg, f, t))
+    intact = transmission.link_intact(dcfg, f, t)
+    reach = transmission.groups(dcfg, intact)
     with jax.named_scope("powertrain"):
         omega_units = m.omega[jnp.array(dcfg.drive_nodes)] * dp.gear_ratio
-        group = transmission.group_ids(reach)[jnp.array(dcfg.drive_nodes)]
+        group = transmission.group_labels(dcfg, intact, dcfg.drive_nodes)
         stage = POWERTRAINS[cfg.powertrain]
         power, dout = stage.step(p.power, s.power, omega_ref * dp.gear_ratio, omega_units, group,
                                  unloaded_drives(dcfg, f, t), rho / atmosphere.RHO0, f, t, dt)

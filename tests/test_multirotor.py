@@ -158,3 +158,25 @@ def test_each_rigid_group_balances_its_torque_and_angular_momentum(vehicle):
             assert np.ptp(acc[g]) <= 1e-5 * np.abs(acc[g]).max()  # the group turns as one
             assert float(inertia[g] @ acc[g]) == pytest.approx(float(torque[g].sum()), rel=1e-5)
     assert reach[2, 2] == 1 and reach[2].sum() == 1  # rotor 3 alone on its broken shaft
+
+
+@pytest.mark.parametrize("vehicle", ["quad_electric", "quad_turboshaft", "hexa_vp"])
+def test_groups_are_the_nodes_joined_by_intact_links(vehicle):
+    """For every set of broken links (all 2^n): two nodes turn together iff a path of the
+    drivetrain graph joins them and no link on it is broken (networkx paths, here)."""
+    import jax
+    import networkx as nx
+
+    dcfg = build.drivetrain_config(registry.spec(vehicle))
+    g = nx.Graph([(ln.a, ln.b, {"k": k}) for k, ln in enumerate(dcfg.links)])
+    g.add_nodes_from(range(dcfg.n_nodes))
+    n = len(dcfg.links)
+    intact = (np.arange(2**n)[:, None] >> np.arange(n)[None, :]) & 1 == 1  # (2^n, n_links)
+    got = np.asarray(jax.jit(jax.vmap(lambda m: groups(dcfg, m)))(intact))
+    for i, j in np.ndindex(dcfg.n_nodes, dcfg.n_nodes):
+        if not nx.has_path(g, i, j):
+            assert not got[:, i, j].any()
+            continue
+        path = nx.shortest_path(g, i, j)
+        links = [g.edges[a, b]["k"] for a, b in zip(path[:-1], path[1:])]
+        np.testing.assert_array_equal(got[:, i, j], intact[:, links].all(axis=1))
