@@ -31,6 +31,7 @@ RECORD_EVERY = CHUNK_STEPS  # record one sample per chunk: the samples are the s
 RECORD_BUCKET = 8  # recorded branches per device are flown in padded groups of this size
 RECORD_CALL = 300  # samples per compiled recording call
 REFILL_FRACTION = 8  # a call returns to have its slots refilled once 1/REFILL_FRACTION have ended
+SAVE_WINDOW = 16  # save times a pool slot carries into a call (it returns before one could fill up)
 POOL_SHRINK = 8  # a pool drains into one of 1/POOL_SHRINK its slots once nothing waits ...
 MIN_POOL = 64  # ... down to this many slots: below, a pool's step costs about as much (bench/README.md)
 
@@ -180,9 +181,35 @@ class JaxSimulator:
         """Fly ``pending`` rows of ``rows`` (updated in place) through ``slots`` slots; with
         ``drain`` > 0, returns the rows still in flight once nothing waits and no more than
         ``drain`` fly, their state, saves and save pointer written back to ``rows`` so that
-        they resume from there in a smaller pool."""
+        they resume from there in a smaller pool. A slot carries a window of its row's next
+        SAVE_WINDOW save times and saves (the call returns before one can fill up), so the
+        program's shape and the state it carries do not grow with the study's save times."""
         owner = np.full(slots, -1)  # row flown by each slot (-1: empty)
-        pool = jax.tree.map(lambda a: np.array(a[np.full(slots, pending[0])]), rows)
+        start = np.zeros(slots, np.int64)  # index of each slot's first save of the window
+        pool = {k: jax.tree.map(lambda a: np.array(a[np.full(slots, pending[0])]), rows[k]) for k in ("s", "f", "r")}
+        pool["t"] = np.full((slots, SAVE_WINDOW), np.inf, np.float32)
+        pool["sv"] = jax.tree.map(lambda a: np.repeat(a[:, None], SAVE_WINDOW, axis=1), pool["s"])
+        pool["p"] = np.zeros(slots, np.int32)
+        n_save = rows["t"].shape[1]
+
+        def window(into: np.ndarray) -> None:
+            """Load the save window of the rows flown by slots ``into`` from their pointers."""
+            start[into] = rows["p"][owner[into]]
+            pool["p"][into] = 0
+            if not n_save:
+                return
+            j = start[into][:, None] + np.arange(SAVE_WINDOW)
+            r, jc = owner[into][:, None], np.minimum(j, n_save - 1)
+            pool["t"][into] = np.where(j < n_save, rows["t"][r, jc], np.inf)
+            jax.tree.map(lambda dst, src: dst.__setitem__(into, src[r, jc]), pool["sv"], rows["sv"])
+
+        def save_back(flown: np.ndarray) -> None:
+            """Write the saves taken in slots ``flown`` to their rows, and advance the pointers."""
+            taken = pool["p"][flown]
+            i, k = np.nonzero(np.arange(SAVE_WINDOW)[None, :] < taken[:, None])
+            at = (owner[flown][i], start[flown][i] + k)
+            jax.tree.map(lambda dst, src: dst.__setitem__(at, src[flown[i], k]), rows["sv"], pool["sv"])
+            rows["p"][owner[flown]] = start[flown] + taken
 
         def refill(free: np.ndarray) -> None:
             take = pending[: len(free)]
@@ -191,8 +218,9 @@ class JaxSimulator:
             if take:
                 into = free[: len(take)]
                 owner[into] = take
-                for key in rows:
+                for key in ("s", "f", "r"):
                     jax.tree.map(lambda dst, src: dst.__setitem__(into, src[np.array(take)]), pool[key], rows[key])
+                window(into)
             pool["s"] = pool["s"]._replace(done=np.where(owner >= 0, pool["s"].done, True))
 
         refill(np.arange(slots))
@@ -208,16 +236,18 @@ class JaxSimulator:
             pool["s"], pool["sv"], pool["p"] = jax.tree.map(np.array, out)
             st = pool["s"]
             self._count(slots, np.asarray(st.t) - t_in, owner >= 0, time.perf_counter() - clock)
+            owned = np.flatnonzero(owner >= 0)
+            save_back(owned)
             ended = (owner >= 0) & (np.asarray(st.done) | (np.asarray(st.t) >= self.horizon_s))
             leave = drain and not pending and np.sum((owner >= 0) & ~ended) <= drain
-            back = (owner >= 0) if leave else ended
-            for key in ("s", "sv", "p"):
-                jax.tree.map(lambda dst, src: dst.__setitem__(owner[back], src[back]), rows[key], pool[key])
+            back = np.flatnonzero((owner >= 0) if leave else ended)
+            jax.tree.map(lambda dst, src: dst.__setitem__(owner[back], src[back]), rows["s"], pool["s"])
             free = np.flatnonzero(ended)
             if on_progress is not None and len(free):
                 on_progress(len(free))
             if leave:
                 return [int(r) for r in owner[(owner >= 0) & ~ended]]
+            window(np.flatnonzero((owner >= 0) & ~ended))
             refill(free)
         return []
 

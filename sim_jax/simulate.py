@@ -63,7 +63,8 @@ def run_chunks(cfg: VehicleConfig, n_chunks: int, chunk: int, axis: str | None, 
     branch axis; p is shared but for its row_leaves. Flies up to n_chunks chunks, fewer once
     ``stop`` () more branches have ended (absorbed, or at t_end () [s]) than had at the call's
     start; counted over every shard of the mesh axis ``axis`` when the call is split across
-    devices (None: one device). Returns (states, saved, ptr)."""
+    devices (None: one device), or once a branch has fewer than two of its S saves left (the
+    caller passes a window of each branch's next save times). Returns (states, saved, ptr)."""
     one = jax.vmap(partial(_chunk_one, cfg, chunk, row_leaves, p), in_axes=-1, out_axes=-1)
     last = lambda tree: jax.tree.map(lambda a: jnp.moveaxis(a, 0, -1), tree)  # noqa: E731
     first = lambda tree: jax.tree.map(lambda a: jnp.moveaxis(a, -1, 0), tree)  # noqa: E731
@@ -75,9 +76,16 @@ def run_chunks(cfg: VehicleConfig, n_chunks: int, chunk: int, axis: str | None, 
     s0, f, save_t, saved, ptr, rows = last((s0, f, save_t, saved, ptr, tuple(rows)))
     base = ended(s0)
 
+    def fullest(ptr):
+        n = jnp.max(ptr)
+        return n if axis is None else jax.lax.pmax(n, axis)
+
+    room = save_t.shape[0] - 2  # (S, B) here: a chunk takes up to two saves
+
     def more(carry):
-        i, s, _, _ = carry
-        return (i < n_chunks) & (ended(s) - base < stop)
+        i, s, _, pt = carry
+        go = (i < n_chunks) & (ended(s) - base < stop)
+        return go if room < 0 else go & (fullest(pt) <= room)  # return before a save is missed
 
     def chunk_of(carry):
         i, s, sv, pt = carry
