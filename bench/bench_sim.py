@@ -24,7 +24,7 @@ import time  # noqa: E402
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
-from det.runner import CHUNK_STEPS, JaxSimulator  # noqa: E402
+from det.runner import CHUNK_STEPS, SAVE_WINDOW, JaxSimulator  # noqa: E402
 from sim_jax import vehicle  # noqa: E402
 
 
@@ -33,20 +33,20 @@ def _batched(tree, b):
 
 
 def time_program(sim: JaxSimulator, b: int, n_chunks: int) -> tuple[float, float]:
-    """(compile seconds, branch-steps per second) of the batched chunk program."""
+    """(compile seconds, branch-steps per second) of the batched chunk program: the pool's own
+    (its save window), so that a study run after it in the same process finds it compiled."""
     s0 = _batched(sim.initial_state(), b)
     f = sim.empty_faults(b)
-    save_t = np.full((b, 4), 1e9, np.float32)
-    saved = jax.tree.map(lambda a: np.broadcast_to(a[:, None], (b, 4) + a.shape[1:]).copy(), s0)
+    save_t = np.full((b, SAVE_WINDOW), 1e9, np.float32)
+    saved = jax.tree.map(lambda a: np.broadcast_to(a[:, None], (b, SAVE_WINDOW) + a.shape[1:]).copy(), s0)
     ptr = np.zeros(b, np.int32)
     fn = sim._program(b, n_chunks)
     args = (sim.params, s0, f, save_t, saved, ptr, np.float32(1e9), np.int32(b + 1), ())  # never stops early
     t = time.perf_counter()
-    compiled = jax.jit(fn).lower(*args).compile()
+    jax.block_until_ready(fn(*args))  # compiles, then one call
     t_compile = time.perf_counter() - t
-    jax.block_until_ready(compiled(*args))
     t = time.perf_counter()
-    jax.block_until_ready(compiled(*args))
+    jax.block_until_ready(fn(*args))
     return t_compile, b * n_chunks * CHUNK_STEPS / (time.perf_counter() - t)
 
 

@@ -3,12 +3,14 @@
 Run: ``python bench/bench_study.py [STUDY.toml ...]`` (default ``studies/quad_electric.toml``;
 minutes per study on 2 cores). For each study it prints:
   set-up        trim, controller design and the nominal flight (JaxSimulator), compile included
-  kernel        branch-steps/s of the study's own compiled program (its slots, devices and dt),
-                every slot busy, after compilation (bench_sim.time_program)
+  kernel        branch-steps/s of the study's own compiled pool program (its slots, devices, dt,
+                call length and save window), every slot busy, after compilation
+                (bench_sim.time_program); the study then finds that program compiled, as a
+                second `det run` finds it in the persistent cache
   study         the engine's wall time and its rate, branch_steps / wall_time_s (manifest.json)
   ratio         study rate / kernel rate
   stages        where the engine's wall time went (manifest stage_seconds)
-  pool          the pool's calls (compile included) and the share of its slot-steps that flew a
+  pool          the pool's calls and the share of its slot-steps that flew a
                 live branch (the rest: slots whose branch had ended, waiting for the call to return)
 The report is not built (``det report DIR`` builds it; it is not part of the engine's time).
 """
@@ -34,7 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_sim import time_program  # noqa: E402
 
 from det.engine import run_study  # noqa: E402
-from det.runner import JaxSimulator  # noqa: E402
+from det.runner import CALL_CHUNKS, JaxSimulator  # noqa: E402
 from det.study import load_study, select_modes  # noqa: E402
 from det.tree import hazard_channels  # noqa: E402
 from det.wind import parse_wind  # noqa: E402
@@ -50,7 +52,7 @@ def bench(path: str, out: Path | None = None) -> dict:
                        wind=parse_wind(study.mission.wind),
                        hazard_channels=hazard_channels(select_modes(list(cat.modes), study.faults)))
     setup = time.perf_counter() - t
-    compile_s, kernel = time_program(sim, study.run.slots, 10)
+    compile_s, kernel = time_program(sim, study.run.slots, CALL_CHUNKS)  # the pool's program
     with tempfile.TemporaryDirectory() as tmp:
         folder = out / study.study.name if out else Path(tmp) / "run"
         run_study(study, sim, list(cat.modes), folder)  # progress lines on stderr
