@@ -17,7 +17,6 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 import networkx as nx
-import numpy as np
 
 from sim_jax.faults import Component, Effect, FaultSet, active
 from sim_jax.linalg import matvec
@@ -129,9 +128,8 @@ def group_labels(cfg: DrivetrainConfig, intact, nodes: tuple[int, ...] | None = 
     """(len(nodes),) int32 labels of ``nodes`` (default: all), equal for nodes that turn
     together: across an intact link a node takes its parent's label, across a broken one its
     own index. In a forest two nodes share a label iff every link on the path between them
-    holds: one select per node, where a product over
-    every link for every pair of nodes (and a search for each group's lowest node) cost a fifth
-    of the step at 128 slots."""
+    holds: one select per node, where a product over every link for every pair of nodes (and
+    a search for each group's lowest node) cost a fifth of the step at 128 slots."""
     roots, edges = hung(cfg)
     label = {r: jnp.int32(r) for r in roots}
     for parent, child, k in edges:
