@@ -298,8 +298,9 @@ class JaxSimulator:
         fn = self._recorder(n + pad, bool(rows))
         parts = [(jax.tree.map(lambda a: np.asarray(a)[:, None], st), None)]
         while len(parts) == 1 or not bool(np.all(np.asarray(st.done) | (np.asarray(st.t) >= self.horizon_s))):
-            st, rec = fn(self.params, st, ft, rows)
-            parts.append(jax.tree.map(np.asarray, rec))
+            # host arrays in, as the first call had (committed device arrays would compile it again)
+            st, rec = jax.tree.map(np.asarray, fn(self.params, st, ft, rows))
+            parts.append(rec)
         chunks = jax.tree.map(lambda *a: np.concatenate(a, axis=1)[:n], *[p[0] for p in parts])
         outs = jax.tree.map(lambda *a: np.concatenate(a, axis=1), *[p[1] for p in parts[1:]])
         dp = self.params.plant.drivetrain

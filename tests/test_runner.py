@@ -62,3 +62,20 @@ def test_a_later_start_skips_the_saves_before_it(hover_sim):
     assert np.all(saved.t[0, :6] == t_mid[0])  # earlier saves keep the start state
     for a, b in zip(jax.tree.leaves(rec.saved), jax.tree.leaves(saved)):
         np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+
+
+def test_a_recording_feeds_host_arrays_to_every_call(leg2, monkeypatch):
+    """Each call of the recording program gets host (NumPy) arrays, as the first does: a call
+    given the previous call's device arrays, sharded over two devices, compiled the program a
+    second time (8 s of every `det run`'s set-up)."""
+    from det import runner
+
+    inputs, compiled = [], runner._compiled
+
+    def spy(*key):
+        fn = compiled(*key)
+        return lambda *args: inputs.append({type(a) for a in jax.tree.leaves(args[1:])}) or fn(*args)
+
+    monkeypatch.setattr(runner, "_compiled", spy)
+    leg2.record([leg2.initial_state()], [fault_set([], leg2.cfg.n_fault_slots)])
+    assert len(inputs) > 2 and all(kinds == {np.ndarray} for kinds in inputs), inputs
