@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import jax
 import numpy as np
 
 from sim_jax import efficiency_map as em
@@ -112,7 +113,7 @@ def motor_efficiency_map(drive: ed.DriveParams, n: int = MAP_POINTS) -> dict[str
     t_max = float(drive.i_max) * float(ed.torque_constant(drive))
     torque = np.linspace(t_max / n, t_max, n)
     grid = np.float32(torque[:, None]), np.float32(speed[None, :])
-    eta = np.asarray(em.efficiency(drive.eff, *grid), np.float64)
+    eta = np.asarray(jax.jit(em.efficiency)(drive.eff, *grid), np.float64)  # one program, not one per op
     return {
         "speed_rad_s": np.round(speed, 3).tolist(),
         "torque_Nm": np.round(torque, 3).tolist(),
