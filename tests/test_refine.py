@@ -262,3 +262,42 @@ def test_refined_halves_keep_the_parents_hazard_multipliers(tmp_path):
     assert math.fsum(b.leaf_probability) + man["pruned_probability"] == pytest.approx(1.0, abs=1e-12)
     leaf, _ = leaf_probabilities(load_tree(out), np.zeros((1, 3)))
     assert leaf[:, 0] == pytest.approx(b.leaf_probability, rel=1e-12)
+
+
+def test_refinement_with_sampled_parameters_refines_each_samples_tree(tmp_path):
+    """Refinement in a hybrid DET: four wind samples (Latin hypercube of U(0, 10) m/s, two of them
+    at or above the fake simulator's 5 m/s, where its motor loss turns catastrophic), each with
+    its own tree of height-decided shaft breaks. The halves fly their parent's sample, every
+    sample's refined windows still tile take-off and landing, the leaves sum to one, and the mean
+    class probabilities converge to the exact ones (half the motor losses moved from minor to
+    catastrophic) within their bound."""
+    from tests.fake_sim import WindFakeSim
+
+    tol = 0.02  # tight enough to find the critical band (4-9 m), narrower than a coarse window
+    s = study(2, probability_cutoff=0.0, refine=True, refine_tolerance=tol, refine_max_splits=6)
+    text = TINY.read_text() + '\n[uncertainty.parameters]\nsamples = 4\nwind_speed_mps = {dist = "uniform", low = 0, high = 10}\n'
+    s = dataclasses.replace(s, uncertainty=parse_study(text, tmp_path / "s.toml").uncertainty)
+    out, summary, man = run(tmp_path, "sampled", s, sim=WindFakeSim(phases=HEIGHT_PHASES, fall_accel=FALL_ACCEL))
+    b = pq.read_table(out / "branches.parquet").to_pandas().set_index("branch_id")
+    assert man["refine"]["replaced"] > 0
+    roots = b[b.depth == 0]
+    assert sorted(roots["sample"]) == [0, 1, 2, 3]
+    kids = b[b.depth == 1]
+    assert (kids["sample"].to_numpy() == roots.loc[kids.parent_id, "sample"].to_numpy()).all()
+    assert math.fsum(b.leaf_probability) + man["pruned_probability"] == pytest.approx(1.0, abs=1e-14)
+    ev = pq.read_table(out / "events.parquet").to_pandas()
+    ev = ev.merge(b[["sample"]], left_on="branch_id", right_index=True)
+    for _, g in ev.groupby(["sample", "mode_id"]):
+        assert np.sum(g.window_end - g.window_start) == pytest.approx(90.0, rel=1e-14)
+    lam = LAMBDA
+    motor = EM / 3600 / lam * (
+        math.exp(-lam * exposed(0.0)) - math.exp(-lam * exposed(960.0)))  # every motor loss
+    moved = {"minor": -0.5 * motor, "catastrophic": 0.5 * motor, "critical": 0.0}
+    for cls in BANDS:
+        p, bound = summary.loc[cls, ["probability_per_flight", "discretisation_bound"]]
+        assert abs(p - (exact(cls) + moved[cls])) <= bound, cls
+    # the wind changes nothing of a shaft break: each sample's tree refines as the unsampled one
+    _, plain, plain_man = run(tmp_path, "plain", dataclasses.replace(s, uncertainty=study(2).uncertainty))
+    assert summary.at["critical", "probability_per_flight"] == pytest.approx(
+        plain.at["critical", "probability_per_flight"], rel=1e-12)
+    assert man["n_flown"] == 4 * plain_man["n_flown"], (man["n_flown"], plain_man["n_flown"])
