@@ -38,29 +38,7 @@ from det.runner import JaxSimulator  # noqa: E402
 from det.study import load_study  # noqa: E402
 from fault_catalog.catalog import load_default_catalog  # noqa: E402
 
-STUDY = """[study]
-name = "bench_ray"
-
-[vehicle]
-name = "quad_electric"
-
-[mission]
-name = "ndarc:leg2"
-
-[faults]
-include = ["motor1.*", "rshaft1.*", "xshaft1.*", "battery.*"]
-
-[branching]
-intervals = 2
-max_depth = 1
-probability_cutoff = 0.0
-
-[run]
-batch_size = 256
-slots = 256
-devices = 2
-record_worst = 1
-"""
+STUDY = Path(__file__).resolve().parent / "ray_study.toml"  # the default study
 TABLES = ("branches.parquet", "events.parquet", "summary.parquet")
 TARGET = 1_000_000  # branches of the projected study
 
@@ -100,10 +78,7 @@ def main() -> None:
     ap.add_argument("--cores-per-node", type=int, default=2, help="actors per node, projection")
     args = ap.parse_args()
     work = Path(tempfile.mkdtemp(prefix="bench_ray_"))
-    path = args.study or work / "study.toml"
-    if not args.study:
-        path.write_text(STUDY)
-    study = load_study(path)
+    study = load_study(args.study or STUDY)
     modes = list(load_default_catalog(study.vehicle.name).modes)
     jax.config.update("jax_compilation_cache_dir", str(work / "jax_cache"))  # cold for both
     make = partial(JaxSimulator, study.vehicle.name, study.mission.name, dt=study.run.dt)
@@ -131,7 +106,7 @@ def main() -> None:
     n = pq.read_metadata(work / "ray" / "branches.parquet").num_rows
     per_call = (wait - critical) / calls  # transport, scheduling, merging
     balance = busy / (args.actors * critical)
-    print(f"study: {path.name if args.study else 'built-in ndarc:leg2 study'}, {n} branches, "
+    print(f"study: {Path(args.study).name if args.study else STUDY.name}, {n} branches, "
           f"batch {study.run.batch_size}, slots {study.run.slots}; {os.cpu_count()} cores, "
           f"jax {jax.__version__}, ray {ray.__version__}; shared machine: timings are noisy")
     print(f"{'backend':32s} {'set-up s':>9s} {'1st study s':>12s} {'2nd study s':>12s}")

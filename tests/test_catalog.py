@@ -322,22 +322,11 @@ def test_static_vs_dynamic_tables(tmp_path):
 def test_cli_json_and_parquet(tmp_path, capsys):
     _, (gates, events) = default_paths("quad_electric")
     out = tmp_path / "out"
-    assert (
-        main(
-            [
-                "fta",
-                str(gates),
-                "--events",
-                str(events),
-                "--mission-time",
-                "1",
-                "--json",
-                "--out",
-                str(out),
-            ]
-        )
-        == 0
-    )
+
+    def fta(*more: str) -> int:
+        return main(["fta", str(gates), "--events", str(events), "--mission-time", "1", "--json", *more])
+
+    assert fta("--out", str(out)) == 0
     res = json.loads(capsys.readouterr().out)
     assert set(res) == {"top", "probability", "cut_sets", "rare_event", "mcub", "search"}
     assert res["search"]["complete"] and not res["search"]["truncated"]  # the defaults hold all
@@ -353,22 +342,7 @@ def test_cli_json_and_parquet(tmp_path, capsys):
         "cut_sets.parquet",
         "importance.parquet",
     ]  # no temp files left
-    assert (
-        main(
-            [
-                "fta",
-                str(gates),
-                "--events",
-                str(events),
-                "--mission-time",
-                "1",
-                "--json",
-                "--max-order",
-                "1",
-            ]
-        )
-        == 0
-    )
+    assert fta("--max-order", "1") == 0
     singles = json.loads(capsys.readouterr().out)[
         "cut_sets"
     ]  # 4 rotor shafts, 4 rotor bearings, battery cooling

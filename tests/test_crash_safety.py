@@ -9,6 +9,7 @@ import hashlib
 import json
 import os
 import random
+import shutil
 import signal
 import subprocess
 import sys
@@ -24,34 +25,14 @@ from det.results import RunStore
 from tests.fake_det import SlowFakeSim
 
 ROOT = Path(__file__).resolve().parent.parent
-STUDY = """[study]
-name = "crash"
-
-[vehicle]
-name = "quad_electric"
-
-[mission]
-name = "ndarc"
-
-[faults]
-include = ["motor1.*", "motor2.*", "rshaft1.*", "battery.*"]
-
-[branching]
-intervals = 2
-max_depth = 2
-probability_cutoff = 1e-13
-
-[run]
-batch_size = 32
-record_worst = 1
-"""
+STUDY = ROOT / "tests" / "data" / "crash_study.toml"
 TABLES = ("branches.parquet", "events.parquet", "summary.parquet")
 
 
 @pytest.fixture
 def study(tmp_path) -> Path:
     path = tmp_path / "crash.toml"
-    path.write_text(STUDY)
+    shutil.copy(STUDY, path)
     return path
 
 

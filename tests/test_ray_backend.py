@@ -32,48 +32,8 @@ from tests.fake_sim import FakeSim  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 TABLES = ("branches.parquet", "events.parquet", "summary.parquet", "exposure.parquet")
-FAKE_STUDY = """[study]
-name = "ray_fake"
-
-[vehicle]
-name = "quad_electric"
-
-[mission]
-name = "ndarc"
-
-[faults]
-include = ["motor1.*", "motor2.*", "rshaft1.*", "battery.*"]
-
-[branching]
-intervals = 1
-max_depth = 2
-probability_cutoff = 1e-13
-
-[run]
-batch_size = 128
-record_worst = 1
-"""
-REAL_STUDY = """[study]
-name = "ray_real"
-
-[vehicle]
-name = "quad_electric"
-
-[mission]
-name = "hover:60"
-
-[faults]
-include = ["rshaft1.shaft_break", "ED-NT-ESC/motor1", "ED-NT-ESC/motor4", "xshaft2.shaft_break"]
-
-[branching]
-intervals = 2
-max_depth = 1
-probability_cutoff = 0.0
-
-[run]
-batch_size = 8
-record_worst = 1
-"""
+FAKE_STUDY = ROOT / "tests" / "data" / "ray_fake_study.toml"
+REAL_STUDY = ROOT / "tests" / "data" / "ray_real_study.toml"
 
 
 class Counter(NoProgress):
@@ -105,9 +65,7 @@ def fake_pool(cluster, tmp_path_factory):
     pool.close()
 
 
-def _study(tmp_path: Path, text: str):
-    path = tmp_path / "study.toml"
-    path.write_text(text)
+def _study(path: Path):
     study = load_study(path)
     return study, list(load_default_catalog(study.vehicle.name).modes)
 
@@ -119,7 +77,7 @@ def _same_tables(a: Path, b: Path) -> None:
 
 @pytest.mark.slow  # 25-40 s (actors start, load the compiled programs, fly): past CI's budget
 def test_ray_gives_the_local_tables_bit_for_bit(tmp_path, cluster, hover_sim):
-    study, modes = _study(tmp_path, REAL_STUDY)
+    study, modes = _study(REAL_STUDY)
     # the actors get the session's simulator (trimmed once, its programs in the cache)
     pool = RaySimulator(partial(prebuilt, hover_sim), slots=8, actors=2)
     try:
@@ -137,9 +95,7 @@ def test_det_run_backend_ray(tmp_path, cluster, monkeypatch, det_cli_env, capsys
     """`det run --backend ray` (the fake simulator in the actors) writes the local run's tables."""
     monkeypatch.setattr(runner, "JaxSimulator", SlowFakeSim)
     monkeypatch.setenv("FAKE_DET_DELAY_S", "0")
-    path = tmp_path / "study.toml"
-    path.write_text(FAKE_STUDY)
-    args = ["run", str(path), "--no-report", "--out"]
+    args = ["run", str(FAKE_STUDY), "--no-report", "--out"]
     assert cli.main([*args, str(tmp_path / "local")]) == 0
     assert cli.main([*args, str(tmp_path / "ray"), "--backend", "ray", "--actors", "2"]) == 0
     _same_tables(tmp_path / "local", tmp_path / "ray")
@@ -151,7 +107,7 @@ def test_det_run_backend_ray(tmp_path, cluster, monkeypatch, det_cli_env, capsys
 
 
 def test_an_actor_killed_mid_study_changes_nothing(tmp_path, fake_pool):
-    study, modes = _study(tmp_path, FAKE_STUDY)
+    study, modes = _study(FAKE_STUDY)
     run_study(study, FakeSim(), modes, tmp_path / "local", progress=NoProgress())
     calls, flags = fake_pool.calls, fake_pool.flags
 
@@ -198,7 +154,7 @@ class Interrupting:
 
 @pytest.mark.parametrize("first", ["local", "ray"])
 def test_resume_across_backends(tmp_path, fake_pool, first):
-    study, modes = _study(tmp_path, FAKE_STUDY)
+    study, modes = _study(FAKE_STUDY)
     run_study(study, FakeSim(), modes, tmp_path / "clean", progress=NoProgress())
     sims = {"local": FakeSim(), "ray": fake_pool}
     out = tmp_path / "run"
