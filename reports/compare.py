@@ -79,7 +79,7 @@ def _chart(table: pd.DataFrame) -> Figure:
                label=cls)
         ax.axhline(mine["target per FH"].iloc[0], color=OUTCOME_COLOURS[cls], lw=1, ls="--")
     ax.set_yscale("log")
-    ax.set_xticks(x, names)
+    ax.set_xticks(x, [n.replace(" (", "\n(", 1) for n in names])  # the mission under the name: long names fit
     ax.legend(ncol=4, fontsize=9)
     labelled(ax, "Probability per flight hour by outcome class (dashed: targets)",
              "vehicle (mission)", "probability per flight hour [1/FH]")
