@@ -41,7 +41,7 @@ def time_program(sim: JaxSimulator, b: int, n_chunks: int) -> tuple[float, float
     saved = jax.tree.map(lambda a: np.broadcast_to(a[:, None], (b, SAVE_WINDOW) + a.shape[1:]).copy(), s0)
     ptr = np.zeros(b, np.int32)
     fn = sim._program(b, n_chunks)
-    args = (sim.params, s0, f, save_t, saved, ptr, np.float32(1e9), np.int32(b + 1), ())  # never stops early
+    args = (s0, f, save_t, saved, ptr, np.float32(1e9), np.int32(b + 1), ())  # never stops early
     t = time.perf_counter()
     jax.block_until_ready(fn(*args))  # compiles, then one call
     t_compile = time.perf_counter() - t

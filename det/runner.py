@@ -13,7 +13,7 @@ from functools import cache, partial
 
 import jax
 import numpy as np
-from jax.sharding import Mesh, PartitionSpec as P
+from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
 from det.parameters import ParameterError
 from det.simulator import Phase, RunResult
@@ -48,6 +48,7 @@ class JaxSimulator:
         self.hazard_channels = tuple(hazard_channels)
         hp = _hazard_params(self.hazard_channels, self.spec)
         self.params = build.vehicle_params(self.spec, mission, wind)._replace(hazard=hp)
+        self._on_devices: dict = {}  # devices: the params there (_params_on)
         self._s0 = build.initial_state(self.spec, self.params)._replace(hazard=np.zeros(len(hp.model), np.float32))
         self._row_leaves, self._rows = (), []  # params leaves set per sample, (N, ...) each
         self.dt_s = dt
@@ -231,7 +232,7 @@ class JaxSimulator:
             flying = int(np.sum(owner >= 0))
             stop = flying - drain if drain and not pending else max(1, slots // REFILL_FRACTION)
             t_in, clock = np.asarray(pool["s"].t), time.perf_counter()
-            out = fn(self.params, pool["s"], pool["f"], pool["t"], pool["sv"], pool["p"],
+            out = fn(pool["s"], pool["f"], pool["t"], pool["sv"], pool["p"],
                      np.float32(self.horizon_s), np.int32(max(1, stop)), tuple(pool["r"]))
             pool["s"], pool["sv"], pool["p"] = jax.tree.map(np.array, out)
             st = pool["s"]
@@ -273,9 +274,21 @@ class JaxSimulator:
         return st._replace(metrics=type(st.metrics)(*metrics), done=done)
 
     def _program(self, b: int, n_chunks: int = CALL_CHUNKS, rows: bool = False):
-        """The compiled call for b slots: n_chunks x CHUNK_STEPS steps, split over the devices;
-        with ``rows``, the sampled params leaves per row."""
-        return _compiled(self.cfg, "pool", n_chunks, self._row_leaves if rows else (), self._split(b))
+        """The compiled call for b slots, given the params: n_chunks x CHUNK_STEPS steps, split
+        over the devices; with ``rows``, the sampled params leaves per row."""
+        d = self._split(b)
+        return partial(_compiled(self.cfg, "pool", n_chunks, self._row_leaves if rows else (), d), self._params_on(d))
+
+    def _params_on(self, devices: int):
+        """The params on the first ``devices`` devices, copied there once (every device holds
+        them all): not sent with every call (~5 ms of each pool call's 18 ms of overhead on two
+        devices). On one device the host arrays are passed, as the tests' direct calls do."""
+        if devices == 1:
+            return self.params
+        if devices not in self._on_devices:
+            mesh = Mesh(np.array(jax.devices()[:devices]), ("b",))
+            self._on_devices[devices] = jax.device_put(self.params, NamedSharding(mesh, P()))
+        return self._on_devices[devices]
 
     def _split(self, b: int) -> int:
         """Devices a batch of b rows is split over (one when b does not divide among them)."""
@@ -299,7 +312,7 @@ class JaxSimulator:
         parts = [(jax.tree.map(lambda a: np.asarray(a)[:, None], st), None)]
         while len(parts) == 1 or not bool(np.all(np.asarray(st.done) | (np.asarray(st.t) >= self.horizon_s))):
             # host arrays in, as the first call had (committed device arrays would compile it again)
-            st, rec = jax.tree.map(np.asarray, fn(self.params, st, ft, rows))
+            st, rec = jax.tree.map(np.asarray, fn(st, ft, rows))
             parts.append(rec)
         chunks = jax.tree.map(lambda *a: np.concatenate(a, axis=1)[:n], *[p[0] for p in parts])
         outs = jax.tree.map(lambda *a: np.concatenate(a, axis=1), *[p[1] for p in parts[1:]])
@@ -311,8 +324,10 @@ class JaxSimulator:
         return frames, jax.tree.map(lambda a: np.asarray(a)[:n], st), chunks
 
     def _recorder(self, b: int, rows: bool):
-        """The compiled recording call for b rows (RECORD_CALL samples, one per chunk)."""
-        return _compiled(self.cfg, "record", RECORD_CALL, self._row_leaves if rows else (), self._split(b))
+        """The compiled recording call for b rows (RECORD_CALL samples, one per chunk), given
+        the params."""
+        d = self._split(b)
+        return partial(_compiled(self.cfg, "record", RECORD_CALL, self._row_leaves if rows else (), d), self._params_on(d))
 
 
 @cache
