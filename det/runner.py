@@ -34,6 +34,7 @@ REFILL_FRACTION = 8  # a call returns to have its slots refilled once 1/REFILL_F
 SAVE_WINDOW = 16  # save times a pool slot carries into a call (it returns before one could fill up)
 POOL_SHRINK = 8  # a pool drains into one of 1/POOL_SHRINK its slots once nothing waits ...
 MIN_POOL = 64  # ... down to this many slots: below, a pool's step costs about as much (bench/README.md)
+AXIS = "b"  # the device mesh's axis: a batch's rows are split along it
 
 
 class JaxSimulator:
@@ -48,7 +49,7 @@ class JaxSimulator:
         self.hazard_channels = tuple(hazard_channels)
         hp = _hazard_params(self.hazard_channels, self.spec)
         self.params = build.vehicle_params(self.spec, mission, wind)._replace(hazard=hp)
-        self._on_devices: dict = {}  # devices: the params there (_params_on)
+        self._on_devices: dict = {}  # devices: the params there (_params_on; not pickled)
         self._s0 = build.initial_state(self.spec, self.params)._replace(hazard=np.zeros(len(hp.model), np.float32))
         self._row_leaves, self._rows = (), []  # params leaves set per sample, (N, ...) each
         self.dt_s = dt
@@ -65,6 +66,11 @@ class JaxSimulator:
                          {k: v.to_numpy() for k, v in self.nominal.items()})
         self.mission_time_s = float(self.nominal["t"].iloc[-1])
         self.horizon_s = self.mission_time_s + horizon_margin_s
+
+    def __getstate__(self) -> dict:
+        """Pickled (a Ray actor's simulator shipped from the driver) without the params put on
+        this process's devices: the other process puts them on its own."""
+        return {**self.__dict__, "_on_devices": {}}
 
     # -- Simulator protocol -------------------------------------------------------------------
     def phases(self) -> list[Phase]:
@@ -286,7 +292,7 @@ class JaxSimulator:
         if devices == 1:
             return self.params
         if devices not in self._on_devices:
-            mesh = Mesh(np.array(jax.devices()[:devices]), ("b",))
+            mesh = Mesh(np.array(jax.devices()[:devices]), (AXIS,))
             self._on_devices[devices] = jax.device_put(self.params, NamedSharding(mesh, P()))
         return self._on_devices[devices]
 
@@ -336,7 +342,7 @@ def _compiled(cfg, kind: str, n: int, row_leaves: tuple[int, ...], devices: int)
     (a jit wrapper traces once per shape; a new wrapper would trace the vehicle again):
     "pool", sim_jax.simulate.run_chunks of n chunks, or "record", record_batch of n samples;
     split over ``devices`` host devices with shard_map when more than one."""
-    axis = "b" if devices > 1 else None
+    axis = AXIS if devices > 1 else None
     if kind == "pool":
         run = partial(simulate.run_chunks, cfg, n, CHUNK_STEPS, axis, row_leaves=row_leaves)
         # (p, s0, f, save_t, saved, ptr, t_end, stop, rows) -> (states, saved, ptr)

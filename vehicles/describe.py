@@ -104,6 +104,9 @@ def manifest_entries(s: VehicleSpec, power) -> dict:
     return out
 
 
+_efficiency = jax.jit(em.efficiency)  # one compiled program, not one per operation (~1 s)
+
+
 def motor_efficiency_map(drive: ed.DriveParams, n: int = MAP_POINTS) -> dict[str, list]:
     """EM + ESC efficiency (0..1, motoring) of one drive on an n x n grid: speed over
     MAP_SPEED_RANGE of the base speed [rad/s], torque up to the ESC current limit [N m];
@@ -113,7 +116,7 @@ def motor_efficiency_map(drive: ed.DriveParams, n: int = MAP_POINTS) -> dict[str
     t_max = float(drive.i_max) * float(ed.torque_constant(drive))
     torque = np.linspace(t_max / n, t_max, n)
     grid = np.float32(torque[:, None]), np.float32(speed[None, :])
-    eta = np.asarray(jax.jit(em.efficiency)(drive.eff, *grid), np.float64)  # one program, not one per op
+    eta = np.asarray(_efficiency(drive.eff, *grid), np.float64)
     return {
         "speed_rad_s": np.round(speed, 3).tolist(),
         "torque_Nm": np.round(torque, 3).tolist(),
