@@ -224,21 +224,33 @@ def _bounded_trim(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
     yaw_free = float(np.asarray(st.weight)[YAW_RESIDUAL]) == 0.0 and st.rpm is not None
     every = st._replace(weight=jnp.ones_like(st.weight))
 
+    last: dict = {}
+
+    def at(x):
+        """[(residual, jacobian)], and with yaw_free the same with every weight, at x: computed
+        once per point (SciPy asks for the jacobian where it evaluated last), copied out at once."""
+        if "x" not in last or not np.array_equal(last["x"], x):
+            xj = jnp.asarray(x)
+            both = [_residual_and_jacobian(cfg, xj, p, st, rho, speed)]
+            if yaw_free:
+                both.append(_residual_and_jacobian(cfg, xj, p, every, rho, speed))
+            last["x"], last["v"] = np.array(x), jax.device_get(both)
+        return last["v"]
+
     def fun(x):
-        r, _ = _residual_and_jacobian(cfg, jnp.asarray(x), p, st, rho, speed)
+        v = at(x)
         extra = [pull * (x[:n_u] - mid)]
         if yaw_free:
-            extra.append(YAW_PULL * np.asarray(_residual(cfg, jnp.asarray(x), p, every, rho, speed))[YAW_RESIDUAL:YAW_RESIDUAL + 1])
-        return np.concatenate([np.asarray(r), *extra])
+            extra.append(YAW_PULL * v[1][0][YAW_RESIDUAL:YAW_RESIDUAL + 1])
+        return np.concatenate([v[0][0], *extra])
 
     def jac(x):
-        _, j = _residual_and_jacobian(cfg, jnp.asarray(x), p, st, rho, speed)
+        v = at(x)
         jp = np.zeros((n_u, x.shape[0]))
         jp[np.arange(n_u), np.arange(n_u)] = pull
-        rows = [np.asarray(j), jp]
+        rows = [v[0][1], jp]
         if yaw_free:
-            _, jy = _residual_and_jacobian(cfg, jnp.asarray(x), p, every, rho, speed)
-            rows.append(YAW_PULL * np.asarray(jy)[YAW_RESIDUAL:YAW_RESIDUAL + 1])
+            rows.append(YAW_PULL * v[1][1][YAW_RESIDUAL:YAW_RESIDUAL + 1])
         return np.vstack(rows)
 
     x0 = np.clip(np.asarray(z), lo + 1e-9, hi - 1e-9)
