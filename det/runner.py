@@ -292,8 +292,7 @@ class JaxSimulator:
         if devices == 1:
             return self.params
         if devices not in self._on_devices:
-            mesh = Mesh(np.array(jax.devices()[:devices]), (AXIS,))
-            self._on_devices[devices] = jax.device_put(self.params, NamedSharding(mesh, P()))
+            self._on_devices[devices] = jax.device_put(self.params, NamedSharding(_mesh(devices), P()))
         return self._on_devices[devices]
 
     def _split(self, b: int) -> int:
@@ -352,9 +351,13 @@ def _compiled(cfg, kind: str, n: int, row_leaves: tuple[int, ...], devices: int)
         shared, ins, outs = (0,), 4, 2  # (p, s0, f, rows) -> (final states, records)
     if axis is None:
         return run
-    mesh = Mesh(np.array(jax.devices()[:devices]), (axis,))
     in_specs = tuple(P() if i in shared else P(axis) for i in range(ins))
-    return jax.jit(jax.shard_map(run, mesh=mesh, in_specs=in_specs, out_specs=(P(axis),) * outs))
+    return jax.jit(jax.shard_map(run, mesh=_mesh(devices), in_specs=in_specs, out_specs=(P(axis),) * outs))
+
+
+def _mesh(devices: int) -> Mesh:
+    """The first ``devices`` host devices along AXIS: the programs' mesh, and the params' place."""
+    return Mesh(np.array(jax.devices()[:devices]), (AXIS,))
 
 
 def _hazard_params(channels: tuple, spec) -> hz.HazardParams:

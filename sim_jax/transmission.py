@@ -124,9 +124,8 @@ def hung(cfg: DrivetrainConfig) -> tuple[tuple[int, ...], tuple[tuple[int, int, 
     return roots, edges
 
 
-def group_labels(cfg: DrivetrainConfig, intact, nodes: tuple[int, ...] | None = None) -> jnp.ndarray:
-    """(len(nodes),) int32 labels of ``nodes`` (default: all), equal for nodes that turn
-    together: across an intact link a node takes its parent's label, across a broken one its
+def group_labels(cfg: DrivetrainConfig, intact) -> jnp.ndarray:
+    """(n_nodes,) int32 labels, equal for nodes that turn together: across an intact link a node takes its parent's label, across a broken one its
     own index. In a forest two nodes share a label iff every link on the path between them
     holds: one select per node, where a product over every link for every pair of nodes (and
     a search for each group's lowest node) cost a fifth of the step at 128 slots."""
@@ -134,7 +133,7 @@ def group_labels(cfg: DrivetrainConfig, intact, nodes: tuple[int, ...] | None = 
     label = {r: jnp.int32(r) for r in roots}
     for parent, child, k in edges:
         label[child] = jnp.where(intact[k], label[parent], jnp.int32(child))
-    return jnp.stack([label[i] for i in (range(cfg.n_nodes) if nodes is None else nodes)])
+    return jnp.stack([label[i] for i in range(cfg.n_nodes)])
 
 
 def same_group(a, b) -> jnp.ndarray:
@@ -144,9 +143,13 @@ def same_group(a, b) -> jnp.ndarray:
 
 def groups(cfg: DrivetrainConfig, intact) -> jnp.ndarray:
     """(n_nodes, n_nodes) 0/1 matrix: R[i, j] = 1 if nodes i and j turn together."""
-    dtype = jnp.result_type(float)  # the default float: float32, or float64 under enable_x64
-    label = group_labels(cfg, intact)
-    return same_group(label, label).astype(dtype)
+    return group_matrix(group_labels(cfg, intact))
+
+
+def group_matrix(label) -> jnp.ndarray:
+    """groups() from the nodes' labels (group_labels), in the default float (float32, or
+    float64 under enable_x64)."""
+    return same_group(label, label).astype(jnp.result_type(float))
 
 
 def node_torque(cfg: DrivetrainConfig, rotor_torque, drive_torque) -> jnp.ndarray:

@@ -144,9 +144,8 @@ ROTOR_LOSS = ((Component.MOTOR, Effect.NO_TORQUE), (Component.MOTOR, Effect.SHOR
 def _rotor_paths(dcfg: transmission.DrivetrainConfig, f: FaultSet, t) -> jnp.ndarray:
     """(n_rotors, n_drives) bool: as far as the monitor knows (detected faults), drive j is
     still joined to rotor i by intact shafts."""
-    intact = transmission.link_intact(dcfg, f, t, detected_effect)
-    return transmission.same_group(transmission.group_labels(dcfg, intact, dcfg.rotor_nodes),
-                                   transmission.group_labels(dcfg, intact, dcfg.drive_nodes))
+    label = transmission.group_labels(dcfg, transmission.link_intact(dcfg, f, t, detected_effect))
+    return transmission.same_group(label[jnp.array(dcfg.rotor_nodes)], label[jnp.array(dcfg.drive_nodes)])
 
 
 def lost_rotors(dcfg: transmission.DrivetrainConfig, f: FaultSet, t) -> jnp.ndarray:
@@ -237,11 +236,11 @@ def step(cfg: VehicleConfig, p: VehicleParams, s: VehicleState, f: FaultSet):
         integ, command, _ = controller.control_law(p.control, s.integ, m, thrust.feedback(m, rotor_nodes, s.power),
                                                    ref.vx, ref.climb, dt, config)
         collective, omega_ref = thrust.rotor_inputs(p.control, command, dp.omega_nominal)
-    intact = transmission.link_intact(dcfg, f, t)
-    reach = transmission.groups(dcfg, intact)
+    label = transmission.group_labels(dcfg, transmission.link_intact(dcfg, f, t))
+    reach = transmission.group_matrix(label)
     with jax.named_scope("powertrain"):
         omega_units = m.omega[jnp.array(dcfg.drive_nodes)] * dp.gear_ratio
-        group = transmission.group_labels(dcfg, intact, dcfg.drive_nodes)
+        group = label[jnp.array(dcfg.drive_nodes)]
         stage = POWERTRAINS[cfg.powertrain]
         power, dout = stage.step(p.power, s.power, omega_ref * dp.gear_ratio, omega_units, group,
                                  unloaded_drives(dcfg, f, t), rho / atmosphere.RHO0, f, t, dt)
