@@ -352,7 +352,9 @@ def _compiled(cfg, kind: str, n: int, row_leaves: tuple[int, ...], devices: int)
     if axis is None:
         return run
     in_specs = tuple(P() if i in shared else P(axis) for i in range(ins))
-    return jax.jit(jax.shard_map(run, mesh=_mesh(devices), in_specs=in_specs, out_specs=(P(axis),) * outs))
+    # check_vma=False: the step's primitives are bound directly (sim_jax.batch_last)
+    return jax.jit(jax.shard_map(run, mesh=_mesh(devices), in_specs=in_specs, out_specs=(P(axis),) * outs,
+                                 check_vma=False))
 
 
 def _mesh(devices: int) -> Mesh:

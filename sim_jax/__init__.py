@@ -13,6 +13,8 @@ The one rule for what is static and what is traced:
   magnitudes, initial states. These live in ``*Params`` and ``*State`` NamedTuples.
 
 Arrays carry SI units; each field documents its shape and unit, e.g.
-``omega: (n_rotors,) rotor speed [rad/s]``. Batched runs vmap over a leading branch axis of
-every traced leaf (``jax.vmap(f, in_axes=-1, out_axes=-1)`` puts it last in memory).
+``omega: (n_rotors,) rotor speed [rad/s]``. Models are written for one branch; batched runs add
+a trailing branch axis to every traced leaf with ``sim_jax.batch_last`` (struct of arrays, the
+branches innermost in memory and inside the program, DESIGN.md 10), which gives ``jax.vmap``'s
+results.
 """

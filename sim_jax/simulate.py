@@ -1,11 +1,12 @@
-"""Batched simulation: ``lax.scan`` over time, ``vmap`` over branches, one compiled program.
+"""Batched simulation: ``lax.scan`` over time of a step batched over branches, one compiled program.
 
 ``run_chunks`` flies B branches for up to a static number of chunks of steps, saving each
 branch's state before its S requested times (for the DET's children), and returns early once a
 given number of them has ended, so that the caller can refill their slots; ``record_batch``
 also returns outputs decimated to one sample every `every` steps (nested scan, so recording
-costs one sample per `every` steps). Batches are vmapped with the branch axis last in memory
-(``in_axes=-1``), which DESIGN.md 10 measured 1.7x faster on this CPU than batch-first.
+costs one sample per `every` steps). The step is batched with the branch axis last, in memory
+and inside the program (``sim_jax.batch_last``): DESIGN.md 10 measured that layout 1.7x faster
+on this CPU than batch-first at the program's edges, and keeping it inside saves another ~10 %.
 
 Parameters shared by the batch may have per-row leaves (sampled parameters, hybrid DET):
 ``rows`` holds them with a leading branch axis and the static ``row_leaves`` names their
@@ -19,6 +20,7 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
+from sim_jax.batch_last import batch_last
 from sim_jax.faults import FaultSet
 from sim_jax.vehicle import VehicleConfig, VehicleParams, VehicleState, step
 
@@ -31,27 +33,31 @@ def with_rows(p: VehicleParams, row_leaves: tuple[int, ...], rows) -> VehiclePar
     return jax.tree.unflatten(tdef, leaves)
 
 
-def _chunk_one(cfg: VehicleConfig, chunk: int, row_leaves, p: VehicleParams, s0: VehicleState,
-               f: FaultSet, save_t, saved, ptr, rows):
-    """One branch over one chunk of steps. Before the chunk, the state is saved for every save
-    time falling inside it (up to two per chunk), so a child restarted from it reaches its fault
-    onset within the chunk with nothing skipped."""
+def _save(cfg: VehicleConfig, chunk: int, s: VehicleState, save_t, saved, ptr):
+    """One branch before a chunk: its state saved for the next save time falling inside the
+    chunk, if any (called twice: up to two per chunk), so that a child restarted from it reaches
+    its fault onset within the chunk with nothing skipped."""
     n_save = save_t.shape[0]
-    span = chunk * cfg.dt
-    p = with_rows(p, row_leaves, rows)
+    idx = jnp.minimum(ptr, n_save - 1)
+    hit = (ptr < n_save) & (save_t[idx] < s.t + chunk * cfg.dt - 0.25 * cfg.dt)
+    saved = jax.tree.map(lambda sv, a: sv.at[idx].set(jnp.where(hit, a, sv[idx])), saved, s)
+    return saved, ptr + hit.astype(jnp.int32)
 
-    def save(carry):
-        s, saved, ptr = carry
-        idx = jnp.minimum(ptr, n_save - 1)
-        hit = (ptr < n_save) & (save_t[idx] < s.t + span - 0.25 * cfg.dt)
-        saved = jax.tree.map(lambda sv, a: sv.at[idx].set(jnp.where(hit, a, sv[idx])), saved, s)
-        return s, saved, ptr + hit.astype(jnp.int32)
 
-    def inner(s, _):
-        return step(cfg, p, s, f)[0], None
+def batched_step(cfg: VehicleConfig, row_leaves: tuple[int, ...] = ()):
+    """step for a batch with the branch axis last: (p, states, faults, rows) -> (states,
+    outputs), p shared but for its row_leaves (sim_jax.batch_last)."""
+    return batch_last(lambda p, s, f, rows: step(cfg, with_rows(p, row_leaves, rows), s, f), (False, True, True, True))
 
-    s, saved, ptr = save(save((s0, saved, ptr)))
-    s, _ = jax.lax.scan(inner, s, None, length=chunk)
+
+def _chunk(cfg: VehicleConfig, chunk: int, row_leaves, p: VehicleParams, s0: VehicleState, f: FaultSet,
+           save_t, saved, ptr, rows):
+    """The batch (branch axis last) over one chunk of steps, its saves taken before it."""
+    save = jax.vmap(partial(_save, cfg, chunk), in_axes=-1, out_axes=-1)
+    saved, ptr = save(s0, save_t, saved, ptr)
+    saved, ptr = save(s0, save_t, saved, ptr)
+    flown = batched_step(cfg, row_leaves)
+    s, _ = jax.lax.scan(lambda s, _: (flown(p, s, f, rows)[0], None), s0, None, length=chunk)
     return s, saved, ptr
 
 
@@ -65,7 +71,6 @@ def run_chunks(cfg: VehicleConfig, n_chunks: int, chunk: int, axis: str | None, 
     start; counted over every shard of the mesh axis ``axis`` when the call is split across
     devices (None: one device), or once a branch has fewer than two of its S saves left (the
     caller passes a window of each branch's next save times). Returns (states, saved, ptr)."""
-    one = jax.vmap(partial(_chunk_one, cfg, chunk, row_leaves, p), in_axes=-1, out_axes=-1)
     last = lambda tree: jax.tree.map(lambda a: jnp.moveaxis(a, 0, -1), tree)  # noqa: E731
     first = lambda tree: jax.tree.map(lambda a: jnp.moveaxis(a, -1, 0), tree)  # noqa: E731
 
@@ -89,32 +94,26 @@ def run_chunks(cfg: VehicleConfig, n_chunks: int, chunk: int, axis: str | None, 
 
     def chunk_of(carry):
         i, s, sv, pt = carry
-        return (i + 1, *one(s, f, save_t, sv, pt, rows))
+        return (i + 1, *_chunk(cfg, chunk, row_leaves, p, s, f, save_t, sv, pt, rows))
 
     _, s, saved, ptr = jax.lax.while_loop(more, chunk_of, (jnp.int32(0), s0, saved, ptr))
     return first((s, saved, ptr))
-
-
-def _record_one(cfg: VehicleConfig, n_records: int, every: int, row_leaves, p: VehicleParams, s0: VehicleState,
-                f: FaultSet, rows):
-    p = with_rows(p, row_leaves, rows)
-
-    def inner(s, _):
-        s2, out = step(cfg, p, s, f)
-        return s2, out
-
-    def outer(s, _):
-        s2, outs = jax.lax.scan(inner, s, None, length=every)
-        last = jax.tree.map(lambda a: a[-1], outs)
-        return s2, (s2, last)
-
-    return jax.lax.scan(outer, s0, None, length=n_records)
 
 
 @partial(jax.jit, static_argnums=(0, 1, 2), static_argnames=("row_leaves",))
 def record_batch(cfg: VehicleConfig, n_records: int, every: int, p: VehicleParams, s0: VehicleState, f: FaultSet,
                  rows=(), row_leaves: tuple[int, ...] = ()):
     """(final states, (states, outputs) with leaves (B, n_records, ...)) sampled every `every`
-    steps; rows and row_leaves as in run_chunks."""
-    one = partial(_record_one, cfg, n_records, every, row_leaves, p)
-    return jax.vmap(one)(s0, f, tuple(rows))
+    steps; leaves of s0, f and rows carry a leading branch axis; rows and row_leaves as in
+    run_chunks."""
+    last = lambda tree: jax.tree.map(lambda a: jnp.moveaxis(a, 0, -1), tree)  # noqa: E731
+    s0, f, rows = last((s0, f, tuple(rows)))
+    flown = batched_step(cfg, row_leaves)
+
+    def outer(s, _):
+        s2, outs = jax.lax.scan(lambda c, _: flown(p, c, f, rows), s, None, length=every)
+        return s2, (s2, jax.tree.map(lambda a: a[-1], outs))
+
+    s, (states, outs) = jax.lax.scan(outer, s0, None, length=n_records)
+    # leaves (n_records, ..., B) -> (B, n_records, ...)
+    return jax.tree.map(lambda a: jnp.moveaxis(a, -1, 0), (s, (states, outs)))
