@@ -25,7 +25,7 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 from det.runner import CHUNK_STEPS, SAVE_WINDOW, JaxSimulator  # noqa: E402
-from sim_jax import vehicle  # noqa: E402
+from sim_jax import simulate, vehicle  # noqa: E402
 
 
 def _batched(tree, b):
@@ -51,11 +51,12 @@ def time_program(sim: JaxSimulator, b: int, n_chunks: int) -> tuple[float, float
 
 
 def flops_per_step(sim: JaxSimulator, b: int) -> float:
-    """XLA's cost analysis of one vmapped step at batch b, per branch [flop/branch-step]."""
-    s0 = _batched(sim.initial_state(), b)
-    f = sim.empty_faults(b)
-    stepped = jax.vmap(lambda s, ff: vehicle.step(sim.cfg, sim.params, s, ff)[0])
-    cost = jax.jit(stepped).lower(s0, f).compile().cost_analysis()
+    """XLA's cost analysis of one batched step at batch b (the pool's: branch axis last), per
+    branch [flop/branch-step]."""
+    last = lambda tree: jax.tree.map(lambda a: np.moveaxis(a, 0, -1), tree)  # noqa: E731
+    s0, f = last(_batched(sim.initial_state(), b)), last(sim.empty_faults(b))
+    stepped = simulate.batched_step(sim.cfg)
+    cost = jax.jit(lambda s, ff: stepped(sim.params, s, ff, ())[0]).lower(s0, f).compile().cost_analysis()
     cost = cost[0] if isinstance(cost, list) else cost
     return float(cost["flops"]) / b
 
