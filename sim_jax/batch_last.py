@@ -59,9 +59,14 @@ def batch_last(fun: Callable, batched: Sequence[bool]) -> Callable:
     batch axis (the others are shared by the batch); every leaf of the result gets one."""
 
     def batched_fun(*args):
+        if len(args) != len(batched):
+            raise TypeError(f"batch_last: {len(args)} arguments for {len(batched)} batched flags")
         leaves, tree = jax.tree.flatten(args)
         flags = [f for a, f in zip(args, batched) for _ in jax.tree.leaves(a)]
-        size = next(np.shape(x)[-1] for x, f in zip(leaves, flags) if f)
+        sizes = {np.shape(x)[-1] for x, f in zip(leaves, flags) if f}
+        if len(sizes) != 1:
+            raise ValueError(f"batch_last: the batched leaves need one trailing batch axis size, got {sorted(sizes)}")
+        size = sizes.pop()
         one = [jax.ShapeDtypeStruct(np.shape(x)[:-1] if f else np.shape(x), x.dtype) for x, f in zip(leaves, flags)]
         closed = jax.make_jaxpr(lambda *ls: fun(*jax.tree.unflatten(tree, ls)), return_shape=True)
         jaxpr, shape = closed(*one)

@@ -114,3 +114,13 @@ def test_the_vehicle_step_flies_as_under_vmap_and_with_the_same_bits_in_any_batc
     wider = _flown(hover_sim, last, 4 * B)  # the same 8 branches four times over
     for g, w in zip(got, wider):
         np.testing.assert_array_equal(g, w[..., :B])
+
+
+def test_a_batch_needs_one_size_and_a_flag_per_argument():
+    x = jnp.ones((3, B), jnp.float32)
+    with pytest.raises(ValueError, match="one trailing batch axis size"):
+        batch_last(lambda a, b: a + b[0], (True, True))(x, jnp.ones(B + 1))
+    with pytest.raises(ValueError, match="got \\[\\]"):
+        batch_last(lambda a: a, (False,))(x)
+    with pytest.raises(TypeError, match="2 arguments for 1"):
+        batch_last(lambda a, b: a, (True,))(x, x)
