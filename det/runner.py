@@ -30,7 +30,10 @@ CALL_CHUNKS = 100  # chunks per compiled call
 RECORD_EVERY = CHUNK_STEPS  # record one sample per chunk: the samples are the saves' candidates
 RECORD_BUCKET = 8  # recorded branches per device are flown in padded groups of this size
 RECORD_CALL = 300  # samples per compiled recording call
-REFILL_FRACTION = 8  # a call returns to have its slots refilled once 1/REFILL_FRACTION have ended
+REFILL_FRACTION = 4  # a call returns to have its slots refilled once 1/REFILL_FRACTION have ended
+# (4 against 8, same process, alternating: fine study engine 110/150/113 -> 92/135/98 s in 365
+# calls instead of 450, flagship 15.9/15.0 -> 14.0/14.2 s; each call costs far more than its
+# dispatch. At 2 the long branches stall the pool: a call waits for half its slots to end)
 SAVE_WINDOW = 16  # save times a pool slot carries into a call (it returns before one could fill up)
 POOL_SHRINK = 8  # a pool drains into one of 1/POOL_SHRINK its slots once nothing waits ...
 MIN_POOL = 64  # ... down to this many slots: below, a pool's step costs about as much (bench/README.md)

@@ -36,10 +36,11 @@ def with_rows(p: VehicleParams, row_leaves: tuple[int, ...], rows) -> VehiclePar
 def _save(cfg: VehicleConfig, chunk: int, s: VehicleState, save_t, saved, ptr):
     """One branch before a chunk: its state saved for the next save time falling inside the
     chunk, if any (called twice: up to two per chunk), so that a child restarted from it reaches
-    its fault onset within the chunk with nothing skipped."""
+    its fault onset within the chunk with nothing skipped. An ended branch saves nothing more
+    (no child starts after its end), whenever its call returns."""
     n_save = save_t.shape[0]
     idx = jnp.minimum(ptr, n_save - 1)
-    hit = (ptr < n_save) & (save_t[idx] < s.t + chunk * cfg.dt - 0.25 * cfg.dt)
+    hit = (ptr < n_save) & ~s.done & (save_t[idx] < s.t + chunk * cfg.dt - 0.25 * cfg.dt)
     saved = jax.tree.map(lambda sv, a: sv.at[idx].set(jnp.where(hit, a, sv[idx])), saved, s)
     return saved, ptr + hit.astype(jnp.int32)
 
