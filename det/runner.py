@@ -236,8 +236,8 @@ class JaxSimulator:
         refill(np.arange(slots))
         fn = self._program(slots, rows=bool(rows["r"]))
         while (owner >= 0).any():
-            # return to refill once an eighth of the slots has ended, or, with nothing left to
-            # refill, as soon as the rest fit the smaller pool
+            # return to refill once 1/REFILL_FRACTION of the slots has ended, or, with nothing
+            # left to refill, as soon as the rest fit the smaller pool
             flying = int(np.sum(owner >= 0))
             stop = flying - drain if drain and not pending else max(1, slots // REFILL_FRACTION)
             t_in, clock = np.asarray(pool["s"].t), time.perf_counter()
