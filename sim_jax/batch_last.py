@@ -65,9 +65,11 @@ def batch_last(fun: Callable, batched: Sequence[bool]) -> Callable:
         flags = [f for a, f in zip(args, batched) for _ in jax.tree.leaves(a)]
         sizes = {np.shape(x)[-1] for x, f in zip(leaves, flags) if f}
         if len(sizes) != 1:
-            raise ValueError(f"batch_last: the batched leaves need one trailing batch axis size, got {sorted(sizes)}")
+            raise ValueError("batch_last: the batched leaves need one trailing batch axis size, "
+                             f"got {sorted(sizes)}")
         size = sizes.pop()
-        one = [jax.ShapeDtypeStruct(np.shape(x)[:-1] if f else np.shape(x), x.dtype) for x, f in zip(leaves, flags)]
+        one = [jax.ShapeDtypeStruct(np.shape(x)[:-1] if f else np.shape(x), x.dtype)
+               for x, f in zip(leaves, flags)]
         closed = jax.make_jaxpr(lambda *ls: fun(*jax.tree.unflatten(tree, ls)), return_shape=True)
         jaxpr, shape = closed(*one)
         outs = _replay(jaxpr.jaxpr, jaxpr.consts, leaves, flags, size)

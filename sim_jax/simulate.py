@@ -5,8 +5,10 @@ branch's state before its S requested times (for the DET's children), and return
 given number of them has ended, so that the caller can refill their slots; ``record_batch``
 also returns outputs decimated to one sample every `every` steps (nested scan, so recording
 costs one sample per `every` steps). The step is batched with the branch axis last, in memory
-and inside the program (``sim_jax.batch_last``): DESIGN.md 10 measured that layout 1.7x faster
-on this CPU than batch-first at the program's edges, and keeping it inside saves another ~10 %.
+and inside the program (``sim_jax.batch_last``): DESIGN.md 10 measured that struct-of-arrays
+layout 1.7x faster than batch-first on a toy of the same shape; ``vmap(in_axes=-1)`` had it only
+at the program's edges, and keeping it inside made the pool's program 1.2-1.3x faster again
+(bench/README.md).
 
 Parameters shared by the batch may have per-row leaves (sampled parameters, hybrid DET):
 ``rows`` holds them with a leading branch axis and the static ``row_leaves`` names their
@@ -48,7 +50,8 @@ def _save(cfg: VehicleConfig, chunk: int, s: VehicleState, save_t, saved, ptr):
 def batched_step(cfg: VehicleConfig, row_leaves: tuple[int, ...] = ()):
     """step for a batch with the branch axis last: (p, states, faults, rows) -> (states,
     outputs), p shared but for its row_leaves (sim_jax.batch_last)."""
-    return batch_last(lambda p, s, f, rows: step(cfg, with_rows(p, row_leaves, rows), s, f), (False, True, True, True))
+    return batch_last(lambda p, s, f, rows: step(cfg, with_rows(p, row_leaves, rows), s, f),
+                      (False, True, True, True))
 
 
 def _chunk(cfg: VehicleConfig, chunk: int, row_leaves, p: VehicleParams, s0: VehicleState, f: FaultSet,
