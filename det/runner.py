@@ -285,8 +285,7 @@ class JaxSimulator:
     def _program(self, b: int, n_chunks: int = CALL_CHUNKS, rows: bool = False):
         """The compiled call for b slots, given the params: n_chunks x CHUNK_STEPS steps, split
         over the devices; with ``rows``, the sampled params leaves per row."""
-        d = self._split(b)
-        return partial(_compiled(self.cfg, "pool", n_chunks, self._row_leaves if rows else (), d), self._params_on(d))
+        return self._bound("pool", n_chunks, b, rows)
 
     def _params_on(self, devices: int):
         """The params on the first ``devices`` devices, copied there once (every device holds
@@ -334,8 +333,12 @@ class JaxSimulator:
     def _recorder(self, b: int, rows: bool):
         """The compiled recording call for b rows (RECORD_CALL samples, one per chunk), given
         the params."""
+        return self._bound("record", RECORD_CALL, b, rows)
+
+    def _bound(self, kind: str, n: int, b: int, rows: bool):
+        """_compiled's program of ``kind`` and n for b rows, with this simulator's params."""
         d = self._split(b)
-        return partial(_compiled(self.cfg, "record", RECORD_CALL, self._row_leaves if rows else (), d), self._params_on(d))
+        return partial(_compiled(self.cfg, kind, n, self._row_leaves if rows else (), d), self._params_on(d))
 
 
 @cache

@@ -81,7 +81,6 @@ def batch_last(fun: Callable, batched: Sequence[bool]) -> Callable:
 
 def _with_axis(x, size: int):
     """An unbatched value broadcast along a new trailing batch axis of `size`."""
-    x = np.asarray(x) if not hasattr(x, "shape") else x
     return lax.broadcast_in_dim(x, (*x.shape, size), tuple(range(x.ndim)))
 
 
@@ -91,7 +90,6 @@ def _to_shape(x, batched: bool, shape: tuple, size: int):
         return x
     if batched:  # a per-branch scalar against arrays
         return lax.broadcast_in_dim(x, (*shape, size), (len(shape),))
-    x = np.asarray(x) if not hasattr(x, "shape") else x
     return lax.broadcast_in_dim(x, (*shape, size), tuple(range(x.ndim)) if x.ndim else ())
 
 

@@ -35,6 +35,16 @@ def with_rows(p: VehicleParams, row_leaves: tuple[int, ...], rows) -> VehiclePar
     return jax.tree.unflatten(tdef, leaves)
 
 
+def _last(tree):
+    """Every leaf's leading branch axis moved last (the batched step's layout)."""
+    return jax.tree.map(lambda a: jnp.moveaxis(a, 0, -1), tree)
+
+
+def _first(tree):
+    """Every leaf's trailing branch axis moved back to the front (the callers' layout)."""
+    return jax.tree.map(lambda a: jnp.moveaxis(a, -1, 0), tree)
+
+
 def _save(cfg: VehicleConfig, chunk: int, s: VehicleState, save_t, saved, ptr):
     """One branch before a chunk: its state saved for the next save time falling inside the
     chunk, if any (called twice: up to two per chunk), so that a child restarted from it reaches
@@ -75,14 +85,11 @@ def run_chunks(cfg: VehicleConfig, n_chunks: int, chunk: int, axis: str | None, 
     start; counted over every shard of the mesh axis ``axis`` when the call is split across
     devices (None: one device), or once a branch has fewer than two of its S saves left (the
     caller passes a window of each branch's next save times). Returns (states, saved, ptr)."""
-    last = lambda tree: jax.tree.map(lambda a: jnp.moveaxis(a, 0, -1), tree)  # noqa: E731
-    first = lambda tree: jax.tree.map(lambda a: jnp.moveaxis(a, -1, 0), tree)  # noqa: E731
-
     def ended(s):
         n = jnp.sum((s.done | (s.t >= t_end)).astype(jnp.int32))
         return n if axis is None else jax.lax.psum(n, axis)
 
-    s0, f, save_t, saved, ptr, rows = last((s0, f, save_t, saved, ptr, tuple(rows)))
+    s0, f, save_t, saved, ptr, rows = _last((s0, f, save_t, saved, ptr, tuple(rows)))
     base = ended(s0)
 
     def fullest(ptr):
@@ -101,7 +108,7 @@ def run_chunks(cfg: VehicleConfig, n_chunks: int, chunk: int, axis: str | None, 
         return (i + 1, *_chunk(cfg, chunk, row_leaves, p, s, f, save_t, sv, pt, rows))
 
     _, s, saved, ptr = jax.lax.while_loop(more, chunk_of, (jnp.int32(0), s0, saved, ptr))
-    return first((s, saved, ptr))
+    return _first((s, saved, ptr))
 
 
 @partial(jax.jit, static_argnums=(0, 1, 2), static_argnames=("row_leaves",))
@@ -110,8 +117,7 @@ def record_batch(cfg: VehicleConfig, n_records: int, every: int, p: VehicleParam
     """(final states, (states, outputs) with leaves (B, n_records, ...)) sampled every `every`
     steps; leaves of s0, f and rows carry a leading branch axis; rows and row_leaves as in
     run_chunks."""
-    last = lambda tree: jax.tree.map(lambda a: jnp.moveaxis(a, 0, -1), tree)  # noqa: E731
-    s0, f, rows = last((s0, f, tuple(rows)))
+    s0, f, rows = _last((s0, f, tuple(rows)))
     flown = batched_step(cfg, row_leaves)
 
     def outer(s, _):
@@ -119,5 +125,4 @@ def record_batch(cfg: VehicleConfig, n_records: int, every: int, p: VehicleParam
         return s2, (s2, jax.tree.map(lambda a: a[-1], outs))
 
     s, (states, outs) = jax.lax.scan(outer, s0, None, length=n_records)
-    # leaves (n_records, ..., B) -> (B, n_records, ...)
-    return jax.tree.map(lambda a: jnp.moveaxis(a, -1, 0), (s, (states, outs)))
+    return _first((s, (states, outs)))  # leaves (n_records, ..., B) -> (B, n_records, ...)

@@ -125,10 +125,11 @@ def hung(cfg: DrivetrainConfig) -> tuple[tuple[int, ...], tuple[tuple[int, int, 
 
 
 def group_labels(cfg: DrivetrainConfig, intact) -> jnp.ndarray:
-    """(n_nodes,) int32 labels, equal for nodes that turn together: across an intact link a node takes its parent's label, across a broken one its
-    own index. In a forest two nodes share a label iff every link on the path between them
-    holds: one select per node, where a product over every link for every pair of nodes (and
-    a search for each group's lowest node) cost a fifth of the step at 128 slots."""
+    """(n_nodes,) int32 labels, equal for nodes that turn together: across an intact link a
+    node takes its parent's label, across a broken one its own index. In a forest two nodes
+    share a label iff every link on the path between them holds: one select per node, where a
+    product over every link for every pair of nodes (and a search for each group's lowest node)
+    cost a fifth of the step at 128 slots."""
     roots, edges = hung(cfg)
     label = {r: jnp.int32(r) for r in roots}
     for parent, child, k in edges:
