@@ -25,7 +25,7 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 from det.runner import CHUNK_STEPS, SAVE_WINDOW, JaxSimulator  # noqa: E402
-from sim_jax import simulate, vehicle  # noqa: E402
+from sim_jax import packing, simulate, vehicle  # noqa: E402
 
 
 def _batched(tree, b):
@@ -35,10 +35,11 @@ def _batched(tree, b):
 def time_program(sim: JaxSimulator, b: int, n_chunks: int) -> tuple[float, float]:
     """(compile seconds, branch-steps per second) of the batched chunk program: the pool's own
     (its save window), so that a study run after it in the same process finds it compiled."""
-    s0 = _batched(sim.initial_state(), b)
-    f = sim.empty_faults(b)
+    pk_s, pk_f = sim._packings()  # the pool's calls take packed states (sim_jax.packing)
+    s0 = packing.pack(pk_s, _batched(sim.initial_state(), b))
+    f = packing.pack(pk_f, sim.empty_faults(b))
     save_t = np.full((b, SAVE_WINDOW), 1e9, np.float32)
-    saved = jax.tree.map(lambda a: np.broadcast_to(a[:, None], (b, SAVE_WINDOW) + a.shape[1:]).copy(), s0)
+    saved = tuple(np.repeat(m[:, None], SAVE_WINDOW, axis=1) for m in s0)
     ptr = np.zeros(b, np.int32)
     fn = sim._program(b, n_chunks)
     args = (s0, f, save_t, saved, ptr, np.float32(1e9), np.int32(b + 1), ())  # never stops early

@@ -18,7 +18,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 from det.parameters import ParameterError
 from det.simulator import Phase, RunResult
 from det.timeseries import frame
-from sim_jax import atmosphere, simulate
+from sim_jax import atmosphere, packing, simulate
 from sim_jax import hazard as hz
 from sim_jax.faults import FaultSet, fault_set, stack
 from sim_jax.metrics import fresh_metrics
@@ -177,30 +177,41 @@ class JaxSimulator:
         refilled with the next row, so the cost is the sum of the branches' flights, not the
         longest one times the batch. Once no row waits and the rest fit a pool of 1/POOL_SHRINK
         the slots (_tiers), they move to it: the last long branches no longer cost a full
-        pool's steps. ``sampled``: the rows' per-sample params leaves (or none)."""
+        pool's steps. ``sampled``: the rows' per-sample params leaves (or none). States and
+        faults travel packed (sim_jax.packing): one array per dtype, not one per leaf; the
+        saves (B, S, ...) stay a tree, of which only a slot's window is packed."""
         ptr = np.sum(save_t < np.asarray(s.t)[:, None] - 0.25 * self.dt_s, axis=1).astype(np.int32)
-        rows = {"s": s, "f": faults, "t": save_t, "sv": saved, "p": ptr, "r": [np.array(r) for r in sampled]}
+        pk = self._packings()
+        rows = {"s": packing.pack(pk[0], s), "f": packing.pack(pk[1], faults), "t": save_t, "sv": saved,
+                "p": ptr, "r": [np.array(r) for r in sampled]}
         pending, tiers = list(live), self._tiers()
         slots = min([q for q in tiers if q >= len(pending)], default=tiers[0])
         while pending:
             drain = max([q for q in tiers if q < slots], default=0)
             pending = self._fly_pool(rows, pending, slots, drain, on_progress)
             slots = drain or slots
+        jax.tree.map(lambda dst, src: dst.__setitem__(live, src[live]), s, packing.unpack(pk[0], rows["s"]))
+
+    def _packings(self) -> tuple[packing.Packing, packing.Packing]:
+        """How a branch's state and its faults pack (sim_jax.packing)."""
+        return packing.packing(self._s0), packing.packing(fault_set([], self.cfg.n_fault_slots))
 
     def _fly_pool(self, rows: dict, pending: list, slots: int, drain: int, on_progress=None) -> list:
-        """Fly ``pending`` rows of ``rows`` (updated in place) through ``slots`` slots; with
-        ``drain`` > 0, returns the rows still in flight once nothing waits and no more than
+        """Fly ``pending`` rows of ``rows`` (updated in place) through ``slots`` slots;
+        with ``drain`` > 0, returns the rows still in flight once nothing waits and no more than
         ``drain`` fly, their state, saves and save pointer written back to ``rows`` so that
         they resume from there in a smaller pool. A slot carries a window of its row's next
         SAVE_WINDOW save times and saves (the call returns before one can fill up), so the
         program's shape and the state it carries do not grow with the study's save times."""
+        pk = self._packings()[0]
         owner = np.full(slots, -1)  # row flown by each slot (-1: empty)
         start = np.zeros(slots, np.int64)  # index of each slot's first save of the window
         pool = {k: jax.tree.map(lambda a: np.array(a[np.full(slots, pending[0])]), rows[k]) for k in ("s", "f", "r")}
         pool["t"] = np.full((slots, SAVE_WINDOW), np.inf, np.float32)
-        pool["sv"] = jax.tree.map(lambda a: np.repeat(a[:, None], SAVE_WINDOW, axis=1), pool["s"])
+        pool["sv"] = tuple(np.repeat(m[:, None], SAVE_WINDOW, axis=1) for m in pool["s"])
         pool["p"] = np.zeros(slots, np.int32)
         n_save = rows["t"].shape[1]
+        leaf = lambda name: packing.field(pk, pool["s"], name)  # noqa: E731
 
         def window(into: np.ndarray) -> None:
             """Load the save window of the rows flown by slots ``into`` from their pointers."""
@@ -211,14 +222,17 @@ class JaxSimulator:
             j = start[into][:, None] + np.arange(SAVE_WINDOW)
             r, jc = owner[into][:, None], np.minimum(j, n_save - 1)
             pool["t"][into] = np.where(j < n_save, rows["t"][r, jc], np.inf)
-            jax.tree.map(lambda dst, src: dst.__setitem__(into, src[r, jc]), pool["sv"], rows["sv"])
+            packed = packing.pack(pk, jax.tree.map(lambda a: a[r, jc], rows["sv"]), lead=2)
+            for dst, src in zip(pool["sv"], packed):
+                dst[into] = src
 
         def save_back(flown: np.ndarray) -> None:
             """Write the saves taken in slots ``flown`` to their rows, and advance the pointers."""
             taken = pool["p"][flown]
             i, k = np.nonzero(np.arange(SAVE_WINDOW)[None, :] < taken[:, None])
             at = (owner[flown][i], start[flown][i] + k)
-            jax.tree.map(lambda dst, src: dst.__setitem__(at, src[flown[i], k]), rows["sv"], pool["sv"])
+            taken_saves = packing.unpack(pk, tuple(m[flown[i], k] for m in pool["sv"]))
+            jax.tree.map(lambda dst, src: dst.__setitem__(at, src), rows["sv"], taken_saves)
             rows["p"][owner[flown]] = start[flown] + taken
 
         def refill(free: np.ndarray) -> None:
@@ -231,7 +245,7 @@ class JaxSimulator:
                 for key in ("s", "f", "r"):
                     jax.tree.map(lambda dst, src: dst.__setitem__(into, src[np.array(take)]), pool[key], rows[key])
                 window(into)
-            pool["s"] = pool["s"]._replace(done=np.where(owner >= 0, pool["s"].done, True))
+            leaf("done")[owner < 0] = True  # a view: empty slots fly as ended branches
 
         refill(np.arange(slots))
         fn = self._program(slots, rows=bool(rows["r"]))
@@ -240,18 +254,19 @@ class JaxSimulator:
             # left to refill, as soon as the rest fit the smaller pool
             flying = int(np.sum(owner >= 0))
             stop = flying - drain if drain and not pending else max(1, slots // REFILL_FRACTION)
-            t_in, clock = np.asarray(pool["s"].t), time.perf_counter()
+            t_in, clock = leaf("t").copy(), time.perf_counter()
             out = fn(pool["s"], pool["f"], pool["t"], pool["sv"], pool["p"],
                      np.float32(self.horizon_s), np.int32(max(1, stop)), tuple(pool["r"]))
             pool["s"], pool["sv"], pool["p"] = jax.tree.map(np.array, out)
-            st = pool["s"]
-            self._count(slots, np.asarray(st.t) - t_in, owner >= 0, time.perf_counter() - clock)
+            t, done = leaf("t"), leaf("done")
+            self._count(slots, t - t_in, owner >= 0, time.perf_counter() - clock)
             owned = np.flatnonzero(owner >= 0)
             save_back(owned)
-            ended = (owner >= 0) & (np.asarray(st.done) | (np.asarray(st.t) >= self.horizon_s))
+            ended = (owner >= 0) & (done | (t >= self.horizon_s))
             leave = drain and not pending and np.sum((owner >= 0) & ~ended) <= drain
             back = np.flatnonzero((owner >= 0) if leave else ended)
-            jax.tree.map(lambda dst, src: dst.__setitem__(owner[back], src[back]), rows["s"], pool["s"])
+            for dst, src in zip(rows["s"], pool["s"]):
+                dst[owner[back]] = src[back]
             free = np.flatnonzero(ended)
             if on_progress is not None and len(free):
                 on_progress(len(free))
@@ -285,7 +300,7 @@ class JaxSimulator:
     def _program(self, b: int, n_chunks: int = CALL_CHUNKS, rows: bool = False):
         """The compiled call for b slots, given the params: n_chunks x CHUNK_STEPS steps, split
         over the devices; with ``rows``, the sampled params leaves per row."""
-        return self._bound("pool", n_chunks, b, rows)
+        return self._bound("pool", n_chunks, b, rows, self._packings())
 
     def _params_on(self, devices: int):
         """The params on the first ``devices`` devices, copied there once (every device holds
@@ -335,21 +350,23 @@ class JaxSimulator:
         the params."""
         return self._bound("record", RECORD_CALL, b, rows)
 
-    def _bound(self, kind: str, n: int, b: int, rows: bool):
+    def _bound(self, kind: str, n: int, b: int, rows: bool, packings: tuple = ()):
         """_compiled's program of ``kind`` and n for b rows, with this simulator's params."""
         d = self._split(b)
-        return partial(_compiled(self.cfg, kind, n, self._row_leaves if rows else (), d), self._params_on(d))
+        fn = _compiled(self.cfg, kind, n, self._row_leaves if rows else (), d, packings)
+        return partial(fn, self._params_on(d))
 
 
 @cache
-def _compiled(cfg, kind: str, n: int, row_leaves: tuple[int, ...], devices: int):
+def _compiled(cfg, kind: str, n: int, row_leaves: tuple[int, ...], devices: int, packings: tuple = ()):
     """The program of ``kind`` for a vehicle configuration, shared by every simulator of it
     (a jit wrapper traces once per shape; a new wrapper would trace the vehicle again):
-    "pool", sim_jax.simulate.run_chunks of n chunks, or "record", record_batch of n samples;
-    split over ``devices`` host devices with shard_map when more than one."""
+    "pool", sim_jax.simulate.run_packed of n chunks (``packings``: the state's and the faults'),
+    or "record", record_batch of n samples; split over ``devices`` host devices with shard_map
+    when more than one."""
     axis = AXIS if devices > 1 else None
     if kind == "pool":
-        run = partial(simulate.run_chunks, cfg, n, CHUNK_STEPS, axis, row_leaves=row_leaves)
+        run = partial(simulate.run_packed, cfg, n, CHUNK_STEPS, axis, *packings, row_leaves=row_leaves)
         # (p, s0, f, save_t, saved, ptr, t_end, stop, rows) -> (states, saved, ptr)
         shared, ins, outs = (0, 6, 7), 9, 3
     else:

@@ -22,6 +22,7 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
+from sim_jax import packing
 from sim_jax.batch_last import batch_last
 from sim_jax.faults import FaultSet
 from sim_jax.vehicle import VehicleConfig, VehicleParams, VehicleState, step
@@ -109,6 +110,19 @@ def run_chunks(cfg: VehicleConfig, n_chunks: int, chunk: int, axis: str | None, 
 
     _, s, saved, ptr = jax.lax.while_loop(more, chunk_of, (jnp.int32(0), s0, saved, ptr))
     return _first((s, saved, ptr))
+
+
+@partial(jax.jit, static_argnums=(0, 1, 2, 3, 4, 5), static_argnames=("row_leaves",))
+def run_packed(cfg: VehicleConfig, n_chunks: int, chunk: int, axis: str | None, pk_s: packing.Packing,
+               pk_f: packing.Packing, p: VehicleParams, s0: tuple, f: tuple, save_t, saved: tuple, ptr, t_end,
+               stop, rows=(), row_leaves: tuple[int, ...] = ()):
+    """run_chunks with the states packed (sim_jax.packing): s0 (B, ...) and saved (B, S, ...) as
+    pk_s's matrices, f as pk_f's; returns (states, saved, ptr), the first two packed. What a pool
+    call sends and receives: two or three arrays per tree, not one per leaf."""
+    s, saved, ptr = run_chunks(cfg, n_chunks, chunk, axis, p, packing.unpack(pk_s, s0, jnp),
+                               packing.unpack(pk_f, f, jnp), save_t, packing.unpack(pk_s, saved, jnp), ptr,
+                               t_end, stop, rows, row_leaves=row_leaves)
+    return packing.pack(pk_s, s, 1, jnp), packing.pack(pk_s, saved, 2, jnp), ptr
 
 
 @partial(jax.jit, static_argnums=(0, 1, 2), static_argnames=("row_leaves",))

@@ -130,10 +130,10 @@ def test_rotor_shaft_break_class_depends_on_the_wind(hover_sim, tmp_path):
                     tmp_path / "s.toml")
     s = dataclasses.replace(s, faults=dataclasses.replace(s.faults, include=("rshaft1.shaft_break",)))
     modes = list(load_default_catalog("quad_electric").modes)
-    compiled = simulate.run_chunks._cache_size(), simulate.record_batch._cache_size()
+    compiled = simulate.run_packed._cache_size(), simulate.record_batch._cache_size()
     out = run_study(s, hover_sim, modes, tmp_path / "run", progress=NoProgress())
     # one program flies every (branch, sample) row, one records: nothing compiles per sample
-    assert simulate.run_chunks._cache_size() - compiled[0] <= 1
+    assert simulate.run_packed._cache_size() - compiled[0] <= 1
     assert simulate.record_batch._cache_size() - compiled[1] <= 1
     b = table(out, "branches.parquet")
     smp = table(out, "samples.parquet").set_index("sample")
