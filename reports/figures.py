@@ -12,6 +12,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.layout_engine import TightLayoutEngine  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
@@ -59,10 +60,13 @@ def new_figure(nrows: int = 1, ncols: int = 1, width: float = 12.0, height: floa
 
 
 def to_data_uri(fig) -> str:
-    """PNG of ``fig`` as a base64 data URI; the figure is closed. Same figure, same bytes."""
+    """PNG of ``fig`` as a base64 data URI; the figure is closed. Same figure, same bytes.
+    The tight layout is applied without leaving a layout engine on the figure
+    (``Figure.tight_layout`` leaves a placeholder, for which savefig draws the whole figure
+    once more before drawing it: a third of a report's time)."""
     buf = io.BytesIO()
     with plt.rc_context(STYLE):
-        fig.tight_layout()
+        TightLayoutEngine().execute(fig)
         fig.savefig(buf, format="png", metadata={"Software": None})
     plt.close(fig)
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
