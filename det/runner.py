@@ -197,8 +197,8 @@ class JaxSimulator:
         return packing.packing(self._s0), packing.packing(fault_set([], self.cfg.n_fault_slots))
 
     def _fly_pool(self, rows: dict, pending: list, slots: int, drain: int, on_progress=None) -> list:
-        """Fly ``pending`` rows of ``rows`` (updated in place) through ``slots`` slots;
-        with ``drain`` > 0, returns the rows still in flight once nothing waits and no more than
+        """Fly ``pending`` rows of ``rows`` (updated in place) through ``slots`` slots; with
+        ``drain`` > 0, returns the rows still in flight once nothing waits and no more than
         ``drain`` fly, their state, saves and save pointer written back to ``rows`` so that
         they resume from there in a smaller pool. A slot carries a window of its row's next
         SAVE_WINDOW save times and saves (the call returns before one can fill up), so the
