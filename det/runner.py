@@ -36,7 +36,9 @@ REFILL_FRACTION = 4  # a call returns to have its slots refilled once 1/REFILL_F
 # dispatch. At 2 the long branches stall the pool: a call waits for half its slots to end)
 SAVE_WINDOW = 16  # save times a pool slot carries into a call (it returns before one could fill up)
 POOL_SHRINK = 8  # a pool drains into one of 1/POOL_SHRINK its slots once nothing waits ...
-MIN_POOL = 64  # ... down to this many slots: below, a pool's step costs about as much (bench/README.md)
+MIN_POOL = 128  # ... down to this many slots: a drain pool is a second program (~10 s to compile
+# cold) and pays only where the tail is long: at 768 slots the fine study's last 96 branches flew
+# 2 calls, 1.9 s, in the big pool (bench/README.md), so pools under 1,024 slots do not drain
 AXIS = "b"  # the device mesh's axis: a batch's rows are split along it
 
 
