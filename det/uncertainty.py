@@ -112,20 +112,22 @@ def _windows(exposure, row: dict[int, int], failed: dict, n_channels: int) -> tu
     """Planned branch rows (P,), and per window (P, W): exposure kind, length [s], start [s],
     hazard multipliers (P, W, C + 1); a kind is (phase, failed slots), kind 0 pads."""
     kinds: dict[tuple[str, frozenset[str]], int] = {("", frozenset()): 0}
-    groups = list(exposure.sort_values(["branch_id", "window"]).groupby("branch_id", sort=True))
-    width = max((len(g) for _, g in groups), default=1)
-    kind = np.zeros((len(groups), width), dtype=np.int64)
-    duration = np.zeros((len(groups), width))
-    start = np.full((len(groups), width), np.inf)
-    hazard = np.ones((len(groups), width, n_channels + 1))
-    for p, (bid, g) in enumerate(groups):
-        n = len(g)
-        kind[p, :n] = [kinds.setdefault((ph, failed[bid]), len(kinds)) for ph in g.phase]
-        duration[p, :n] = g.t_end.to_numpy() - g.t_start.to_numpy()
-        start[p, :n] = g.t_start.to_numpy()
-        if n_channels:
-            hazard[p, :n, :n_channels] = np.stack(g.hazard_multiplier.to_numpy())
-    planned = np.array([row[int(bid)] for bid, _ in groups], dtype=np.int64)
+    e = exposure.sort_values(["branch_id", "window"])
+    bids = e.branch_id.to_numpy()
+    ids, p, n = np.unique(bids, return_inverse=True, return_counts=True)
+    w = np.arange(len(e)) - np.repeat(np.cumsum(n) - n, n)  # each row's place in its branch
+    shape = (len(ids), int(n.max(initial=1)))
+    kind = np.zeros(shape, dtype=np.int64)
+    duration = np.zeros(shape)
+    start = np.full(shape, np.inf)
+    hazard = np.ones(shape + (n_channels + 1,))
+    kind[p, w] = [kinds.setdefault((ph, failed[int(b)]), len(kinds)) for ph, b in zip(e.phase.to_numpy(), bids)]
+    t_start = e.t_start.to_numpy()
+    duration[p, w] = e.t_end.to_numpy() - t_start
+    start[p, w] = t_start
+    if n_channels and len(e):
+        hazard[p, w, :n_channels] = np.stack(e.hazard_multiplier.to_numpy())
+    planned = np.array([row[int(bid)] for bid in ids], dtype=np.int64)
     return planned, kind, duration, start, hazard, kinds
 
 
