@@ -79,3 +79,28 @@ def test_a_recording_feeds_host_arrays_to_every_call(leg2, monkeypatch):
     monkeypatch.setattr(runner, "_compiled", spy)
     leg2.record([leg2.initial_state()], [fault_set([], leg2.cfg.n_fault_slots)])
     assert len(inputs) > 2 and all(kinds == {np.ndarray} for kinds in inputs), inputs
+
+
+def test_a_pool_drains_into_a_smaller_one_with_the_same_flights(hover_sim, monkeypatch):
+    """Once no row waits and few fly, a pool moves them to one of fewer slots (_tiers), their
+    states, saves and save pointers written back and resumed there: twelve rows through eight
+    slots, then four, give the same bits as through eight alone."""
+    from det import runner
+
+    specs = [["rshaft1.shaft_break@3"], [], ["motor1.no_torque@5"], ["motor3.low_torque@2*0.6"],
+             ["rshaft2.shaft_break@8"], [], ["motor2.no_torque@20"], ["rshaft4.shaft_break@30"],
+             ["motor4.low_torque@4*0.3"], [], ["rshaft3.shaft_break@45"], ["motor1.no_torque@50"]]
+    args = _rows(hover_sim, specs)
+    final, saved = _pooled(hover_sim, *args)
+    monkeypatch.setattr(runner, "MIN_POOL", 4)
+    monkeypatch.setattr(runner, "POOL_SHRINK", 2)
+    assert hover_sim._tiers() == [8, 4]
+    calls = []
+    fly = hover_sim._fly_pool
+    monkeypatch.setattr(hover_sim, "_fly_pool", lambda rows, pending, slots, drain, on_progress=None:
+                        calls.append((slots, len(pending))) or fly(rows, pending, slots, drain, on_progress))
+    drained, saved_d = _pooled(hover_sim, *args)
+    assert [c[0] for c in calls] == [8, 4]  # the rest moved to the 4-slot pool
+    for a, b in zip(jax.tree.leaves((final, saved)), jax.tree.leaves((drained, saved_d))):
+        np.testing.assert_array_equal(a, b)
+    assert np.asarray(final.t).min() < 40.0 < np.asarray(final.t).max()  # some crashed, some flew on
