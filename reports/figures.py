@@ -62,8 +62,8 @@ def new_figure(nrows: int = 1, ncols: int = 1, width: float = 12.0, height: floa
 def to_data_uri(fig) -> str:
     """PNG of ``fig`` as a base64 data URI; the figure is closed. Same figure, same bytes.
     The tight layout is applied without leaving a layout engine on the figure
-    (``Figure.tight_layout`` leaves a placeholder, for which savefig draws the whole figure
-    once more before drawing it: a third of a report's time)."""
+    (``Figure.tight_layout`` leaves a placeholder, for which savefig draws the figure once more,
+    unrendered, before drawing it: about 5 % of a report's time)."""
     buf = io.BytesIO()
     with plt.rc_context(STYLE):
         TightLayoutEngine().execute(fig)

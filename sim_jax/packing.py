@@ -71,6 +71,8 @@ def field(pk: Packing, packed: tuple, path: str, xp=np):
 
 
 def _leaf(leaf: Leaf, packed: tuple, xp):
+    """A leaf's columns with their last axis split into its shape: on the host always a view
+    (splitting one axis never needs a copy), so writes through it reach ``packed``."""
     m = packed[leaf.group]
     return xp.reshape(m[..., leaf.start : leaf.start + _size(leaf)], m.shape[:-1] + leaf.shape)
 
