@@ -19,6 +19,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from det.schema import SUMMARY
+import reports.build
 from reports import analysis, sections
 from reports.build import build_report
 from reports.cli import report_main
@@ -101,6 +102,7 @@ def electric(tmp_path_factory) -> Path:
     run = write_run_folder(tmp_path_factory.mktemp("quad_electric"))
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(matplotlib.figure.Figure, "savefig", _record_axes)
+        mp.setattr(reports.build, "SIDE_MIN_SERIES", math.inf)  # every axes drawn in this process
         build_report(run)
     return run
 
@@ -148,6 +150,25 @@ def test_rebuild_in_a_fresh_process_is_byte_identical(electric):
     assert proc.returncode == 0, proc.stderr
     assert (electric / "report.html").read_bytes() == first
     assert not list(electric.glob(".report.*"))  # no temp file left behind
+
+
+def test_transients_drawn_by_a_second_process_give_the_same_page(electric, monkeypatch):
+    """reports.build draws the transients in a second process for runs with many trajectories:
+    the page is the one this process draws alone; if that process fails, this one draws them."""
+    alone = (electric / "report.html").read_text()  # the fixture's: every section drawn here
+    started, real = [], subprocess.Popen
+
+    def popen(*args, **kw):
+        started.append(real(*args, **kw))
+        return started[-1]
+
+    monkeypatch.setattr(reports.build.subprocess, "Popen", popen)
+    monkeypatch.setattr(reports.build, "SIDE_MIN_SERIES", 1)
+    assert reports.build.render(electric) == alone
+    assert [p.returncode for p in started] == [0]
+    monkeypatch.setattr(reports.build.sys, "executable", "/bin/false")
+    assert reports.build.render(electric) == alone
+    assert [p.returncode for p in started] == [0, 1]
 
 
 def test_headline_matches_summary_and_targets(electric):
