@@ -22,7 +22,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import qmc, truncnorm
 
 INF = math.inf
 
@@ -65,6 +64,9 @@ class Distribution:
         """Values at the uniform variates u (N,) in (0, 1)."""
         if self.dist == "uniform":
             return self.low + u * (self.high - self.low)
+        from scipy.stats import truncnorm  # here: scipy.stats takes ~0.5 s to import, which only
+        # studies that sample parameters should pay (every det run imports this module)
+
         a, b = self.interval(bounds)
         return truncnorm.ppf(u, (a - self.mean) / self.sd, (b - self.mean) / self.sd, loc=self.mean, scale=self.sd)
 
@@ -95,6 +97,8 @@ class ParameterSampling:
 
     def draw(self) -> dict[str, np.ndarray]:
         """{quantity: (N,) values} (see the module docstring)."""
+        from scipy.stats import qmc  # here, as truncnorm in Distribution.ppf
+
         n, d = self.samples, len(self.dists)
         rng = np.random.default_rng(self.seed or 0)
         u = qmc.LatinHypercube(d=d, rng=rng).random(n) if self.method == "lhs" else rng.random((n, d))
