@@ -56,6 +56,7 @@ from det.tree import (
     hazard,
     hazard_channels,
     mission_grid,
+    peak_rates,
     plan_children,
     split_child,
     window_multipliers,
@@ -114,16 +115,22 @@ class _Ctx:
     channels: tuple[tuple, ...] = ()  # hazard channels of the simulator (det.tree.hazard_channels)
     channel: dict[str, int] | None = None  # flown mode id -> its channel (-1: constant rate)
     draws: dict[str, np.ndarray] | None = None  # sampled parameters {quantity: (N,)}, or None
+    after: dict[float, tuple[Window, ...]] = dataclasses.field(default_factory=dict)  # windows()
+    peak_rate: dict[str, float] = dataclasses.field(default_factory=dict)  # phase: largest rate [1/s]
 
     @property
     def weight(self) -> float:
         """Weight of one parameter sample (1 without sampling)."""
         return 1.0 if self.draws is None else 1.0 / len(next(iter(self.draws.values())))
 
-    def windows(self, node: Node) -> list[Window]:
-        return windows_after(
-            self.grid, node.t_branch, self.study.branching.onset_fraction, self.sim.mission_time_s
-        )
+    def windows(self, node: Node) -> tuple[Window, ...]:
+        """The exposure windows after ``node``'s branch time; computed once per time (the
+        branches of one window, all its modes, share them: ~120 times for 10,000 branches)."""
+        t = node.t_branch
+        if t not in self.after:
+            b = self.study.branching
+            self.after[t] = tuple(windows_after(self.grid, t, b.onset_fraction, self.sim.mission_time_s))
+        return self.after[t]
 
 
 @dataclass
@@ -186,6 +193,7 @@ def _context(study: Study, sim: Simulator, catalog_modes: list[FaultMode]) -> _C
         channels,
         dict(zip((m.mode_id for m in flown), channel_of(flown, channels).tolist())),
         study.uncertainty.parameters.draw() if study.uncertainty.parameters.samples else None,
+        peak_rate=peak_rates(flown, {w.phase for w in grid}),
     )
 
 
@@ -200,10 +208,13 @@ def _simulate(
     t0 = np.array([nd.t0 for nd in nodes] + [horizon] * pad, dtype=np.float64)
     events = [[m.event(t) for m, t in zip(nd.path, nd.onsets)] for nd in nodes] + [[]] * pad
     faults = stack([fault_set(ev, ctx.k, dtype=ctx.fault_dtype) for ev in events])
-    save = np.full((bsz, ctx.n_saves), horizon, dtype=np.float64)
-    for i, nd in enumerate(nodes):
-        on = [w.onset for w in ctx.windows(nd)]
+    # a recording call plans no children (det.simulator.Simulator.run): it saves nothing
+    save = np.full((bsz, 0 if record is not None else ctx.n_saves), horizon, dtype=np.float64)
+    for i, nd in enumerate(nodes if record is None else ()):
+        on = _save_times(ctx, nd, horizon)
         save[i, : len(on)] = on
+    used = np.flatnonzero((save < horizon).any(axis=0))
+    save = save[:, : used[-1] + 1 if used.size else 0]  # column j: window j of each branch
     rec = (
         np.zeros(bsz, dtype=bool)
         if record is None
@@ -214,6 +225,26 @@ def _simulate(
     if on_progress is not None and "on_progress" in inspect.signature(ctx.sim.run).parameters:
         extra["on_progress"] = on_progress
     return ctx.sim.run(states, t0, faults, save, rec, **extra)
+
+
+def _save_times(ctx: _Ctx, node: Node, horizon: float) -> np.ndarray:
+    """Onsets [s] of ``node``'s windows, at which its flight saves its state for the children
+    there to start from; ``horizon`` (never reached: nothing saved) at windows where no child
+    can pass the cutoff, which _plan would not keep. Exact: a child's probability given its
+    parent is at most its mode's rate times the window's length (det.tree.window_probability),
+    so a window whose largest rate gives less, with the parent's probability, has no child.
+    With load-dependent hazards every window is saved at (the saves are also the knots of the
+    hazard multipliers, known only after the flight). The fine study flies no second fault:
+    its 10,318 branches saved at ~140 windows each, 0.9 GB of states in one part."""
+    ws = ctx.windows(node)
+    on = np.array([w.onset for w in ws])
+    if ctx.channels:
+        return on
+    if node.depth >= ctx.study.branching.max_depth:
+        return np.full(len(ws), horizon)
+    bound = node.abs_probability * np.array([ctx.peak_rate[w.phase] * (w.b - w.a) for w in ws])
+    cutoff = ctx.study.branching.probability_cutoff * ctx.weight
+    return np.where(bound * (1.0 + 1e-9) >= cutoff, on, horizon)  # margin: p's rounding
 
 
 def _classify(nodes: list[Node], res: dict[str, np.ndarray], ctx: _Ctx):

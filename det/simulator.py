@@ -56,8 +56,9 @@ class Simulator(Protocol):
         """Fly B branches from `states` (leaves (B, ...)) at times t0 (B,) [s] with `faults`
         (leaves (B, K)) to the horizon or an absorbing end (landed, crashed, diverged).
 
-        save_times (B, S) [s]: mission times at which to save each branch's state (for its
-        children); times past the branch's end return its final state. record (B,) bool:
+        save_times (B, S) [s], S >= 0: mission times at which to save each branch's state (for
+        its children); times past the branch's end return its final state (the engine puts the
+        horizon where it needs no state: det.engine._save_times). record (B,) bool:
         branches whose decimated trajectory is returned in RunResult.timeseries (in row order).
         A call whose live rows are all recorded may return the start states as `saved`: the
         engine plans no children from recording calls. on_progress (optional; the engine

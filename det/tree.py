@@ -113,6 +113,11 @@ def _rate_per_s(mode: FaultMode, phase: str) -> float:
     return mode.rate_per_h / SECONDS_PER_HOUR if applies else 0.0
 
 
+def peak_rates(modes: list[FaultMode], phases: set[str]) -> dict[str, float]:
+    """{phase: the largest constant rate [1/s] among ``modes`` there} (0 with none)."""
+    return {ph: max((_rate_per_s(m, ph) for m in modes), default=0.0) for ph in phases}
+
+
 def eligible(modes: list[FaultMode], path: tuple[FaultMode, ...]) -> list[FaultMode]:
     """Modes that can still happen after the faults on ``path``: a failed slot's modes are out."""
     failed = {(m.component, m.slot) for m in path}

@@ -139,7 +139,9 @@ class FakeSim:
         for v in m.values():
             v[bad] = np.nan
         s_t = np.minimum(save_times, t_end[:, None])
-        s_ratio = np.stack([self._effects(f, s_t[:, j])[0] for j in range(s_t.shape[1])], axis=1)
+        s_ratio = np.zeros(s_t.shape)  # (B, S), S may be 0
+        for j in range(s_t.shape[1]):
+            s_ratio[:, j] = self._effects(f, s_t[:, j])[0]
         saved = {"min_ratio": np.minimum(s_ratio, states["min_ratio"][:, None]), "t": s_t}
         ts = None
         if record is not None and np.any(record):

@@ -214,3 +214,44 @@ def test_resume_may_change_devices(tmp_path):
     sim = FakeSim()
     run(tmp_path, s=s, sim=sim, resume=True)
     assert json.loads((tmp_path / "run" / "manifest.json").read_text())["devices"] == 2
+
+
+class SaveSpy(FakeSim):
+    """FakeSim that keeps every call's save times and checks each second fault's branch
+    starts at that fault's onset (the parent saved its state there, not at its end)."""
+
+    def __init__(self):
+        super().__init__()
+        self.save_times = []
+
+    def run(self, states, t0, faults, save_times, record=None):
+        self.save_times.append(np.asarray(save_times))
+        onset = np.asarray(faults.onset)
+        second = np.asarray(faults.component)[:, 1] != 0
+        assert np.array_equal(np.asarray(states["t"])[second], onset[second, 1])
+        return super().run(states, t0, faults, save_times, record)
+
+
+def test_branches_save_their_state_only_where_a_child_can_pass_the_cutoff(tmp_path, monkeypatch):
+    """det.engine._save_times: where a window's bound (the parent's probability times the largest
+    rate times the window's length) is under the cutoff, no state is saved; the tree is the one
+    flown with a save at every window, and a cutoff no second fault passes saves none."""
+    import det.engine as engine
+
+    s = study(probability_cutoff=3e-11)
+    bounded = SaveSpy()
+    out = run(tmp_path, "bounded", s, bounded)
+    every = SaveSpy()
+    with monkeypatch.context() as mp:
+        mp.setattr(engine, "_save_times", lambda ctx, nd, horizon: np.array([w.onset for w in ctx.windows(nd)]))
+        ref = run(tmp_path, "every", s, every)
+    for name in ("branches.parquet", "events.parquet", "summary.parquet"):
+        assert table(out, name).equals(table(ref, name)), name
+    b = table(out, "branches.parquet")
+    assert (b.depth == 2).sum() > 0  # some second faults kept ...
+    saved = lambda sim: sum(int((t < sim.horizon_s).sum()) for t in sim.save_times[1:])  # noqa: E731
+    assert 0 < saved(bounded) < saved(every) / 2  # ... where few of the windows could have them
+    none = SaveSpy()
+    b = table(run(tmp_path, "none", study(probability_cutoff=1e-9), none), "branches.parquet")
+    # calls: the root, the depth-1 batches, the recorded branches (the root among them)
+    assert b.depth.max() == 1 and [t.shape[1] for t in none.save_times[1:-1]] == [0, 0]
