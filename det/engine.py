@@ -710,17 +710,25 @@ def _modes(ctx: _Ctx) -> pa.Table:
 
 
 def _exposure(done: _Done) -> pa.Table:
-    """The windows each planned branch's children were planned over (det.uncertainty)."""
-    rows = [
-        {
-            "branch_id": nd.branch_id, "window": i, "phase": w.phase, "t_start": w.a, "t_end": w.b,
-            "hazard_multiplier": [] if plan.hazard is None else plan.hazard[i].tolist(),
-        }
-        for nd, plan in zip(done.nodes, done.plans)
-        if plan is not None
-        for i, w in enumerate(plan.windows)
+    """The windows each planned branch's children were planned over (det.uncertainty), built
+    column by column (the fine study's are 650,000 rows)."""
+    planned = [(nd.branch_id, p) for nd, p in zip(done.nodes, done.plans) if p is not None]
+    n = np.array([len(p.windows) for _, p in planned], dtype=np.int64)
+    first = np.repeat(np.cumsum(n) - n, n)
+    windows = [w for _, p in planned for w in p.windows]
+    mult = [np.zeros((k, 0)) if p.hazard is None else np.asarray(p.hazard, np.float64)
+            for k, (_, p) in zip(n, planned)]
+    per_row = np.repeat([m.shape[1] for m in mult], n)
+    values = pa.array(np.concatenate([m.ravel() for m in mult] + [np.zeros(0)]), pa.float64())
+    cols = [
+        pa.array(np.repeat([b for b, _ in planned], n).astype(np.int64)),
+        pa.array((np.arange(n.sum()) - first).astype(np.int32)),
+        pa.array([w.phase for w in windows], pa.string()),
+        pa.array([w.a for w in windows], pa.float64()),
+        pa.array([w.b for w in windows], pa.float64()),
+        pa.ListArray.from_arrays(pa.array(np.r_[0, np.cumsum(per_row)].astype(np.int32)), values),
     ]
-    return pa.Table.from_pylist(rows, schema=results.schema.EXPOSURE)
+    return pa.Table.from_arrays(cols, schema=results.schema.EXPOSURE)
 
 
 def _bound(done: _Done) -> np.ndarray:
