@@ -2,10 +2,11 @@
 
 Depth 0 is the nominal flight (one branch, no fault), which saves its state at every window
 onset of the mission. Each depth-d branch starts from its parent's saved state at its fault
-onset; branches run in fixed-size padded batches (one compiled shape; padding rows start at the
-horizon, so they cost nothing); after a batch, its branches are classified and the children of
-the survivors (outcome minor, major or critical, depth < max_depth) are planned with their start
-states taken from the batch's saved states. Every batch is committed to ``parts/`` before the
+onset; branches run in batches of up to ``batch_size``, one simulator call each (whose rows
+queue for the compiled program's slots: det.runner); after a batch, its branches are classified
+and the children of the survivors (outcome minor, major or critical, depth < max_depth) are
+planned with their start states taken from the batch's saved states (saved only where a child
+can pass the cutoff: _save_times). Every batch is committed to ``parts/`` before the
 next one starts, so a resumed study replays finished batches from disk and redoes nothing.
 
 After a depth is flown, its discretisation bound is taken (det.refine); with ``[branching]
@@ -201,27 +202,21 @@ def _simulate(
     ctx: _Ctx, nodes: list[Node], start: list[np.ndarray], record: np.ndarray | None = None,
     on_progress=None,
 ) -> RunResult:
-    """Run ``nodes`` from start-state leaves (rows aligned with nodes), padded to batch_size."""
-    n, bsz, horizon = len(nodes), ctx.study.run.batch_size, ctx.sim.horizon_s
-    pad = bsz - n
-    leaves = [np.concatenate([x, np.repeat(x[:1], pad, axis=0)]) for x in start]
-    t0 = np.array([nd.t0 for nd in nodes] + [horizon] * pad, dtype=np.float64)
-    events = [[m.event(t) for m, t in zip(nd.path, nd.onsets)] for nd in nodes] + [[]] * pad
-    faults = stack([fault_set(ev, ctx.k, dtype=ctx.fault_dtype) for ev in events])
+    """Run ``nodes`` from start-state leaves (rows aligned with nodes): one simulator call."""
+    n, horizon = len(nodes), ctx.sim.horizon_s
+    t0 = np.array([nd.t0 for nd in nodes], dtype=np.float64)
+    faults = stack([fault_set([m.event(t) for m, t in zip(nd.path, nd.onsets)], ctx.k, dtype=ctx.fault_dtype)
+                    for nd in nodes])
     # a recording call plans no children (det.simulator.Simulator.run): it saves nothing
-    save = np.full((bsz, 0 if record is not None else ctx.n_saves), horizon, dtype=np.float64)
+    save = np.full((n, 0 if record is not None else ctx.n_saves), horizon, dtype=np.float64)
     for i, nd in enumerate(nodes if record is None else ()):
         on = _save_times(ctx, nd, horizon)
         save[i, : len(on)] = on
     used = np.flatnonzero((save < horizon).any(axis=0))
     save = save[:, : used[-1] + 1 if used.size else 0]  # column j: window j of each branch
-    rec = (
-        np.zeros(bsz, dtype=bool)
-        if record is None
-        else np.concatenate([record, np.zeros(pad, dtype=bool)])
-    )
-    states = jax.tree_util.tree_unflatten(ctx.treedef, leaves)
-    extra = {} if ctx.draws is None else {"samples": np.array([nd.sample for nd in nodes] + [0] * pad)}
+    rec = np.zeros(n, dtype=bool) if record is None else np.asarray(record, dtype=bool)
+    states = jax.tree_util.tree_unflatten(ctx.treedef, list(start))
+    extra = {} if ctx.draws is None else {"samples": np.array([nd.sample for nd in nodes])}
     if on_progress is not None and "on_progress" in inspect.signature(ctx.sim.run).parameters:
         extra["on_progress"] = on_progress
     return ctx.sim.run(states, t0, faults, save, rec, **extra)
@@ -234,8 +229,9 @@ def _save_times(ctx: _Ctx, node: Node, horizon: float) -> np.ndarray:
     parent is at most its mode's rate times the window's length (det.tree.window_probability),
     so a window whose largest rate gives less, with the parent's probability, has no child.
     With load-dependent hazards every window is saved at (the saves are also the knots of the
-    hazard multipliers, known only after the flight). The fine study flies no second fault:
-    its 10,318 branches saved at ~140 windows each, 0.9 GB of states in one part."""
+    hazard multipliers, known only after the flight). The fine study keeps no second fault:
+    its 10,318 branches had been flown with 154 save columns each (26 save times on average),
+    1 GB of saved states in its one part."""
     ws = ctx.windows(node)
     on = np.array([w.onset for w in ws])
     if ctx.channels:
@@ -633,7 +629,7 @@ def _worst(ctx: _Ctx, done: _Done) -> list[int]:
 
 
 def _record(ctx: _Ctx, out: Path, done: _Done) -> None:
-    """Rerun the chosen branches (all depths in one padded batch) with trajectories recorded."""
+    """Rerun the chosen branches (all depths in one batch) with trajectories recorded."""
     chosen, bsz = _worst(ctx, done), ctx.study.run.batch_size
     for k in range(0, len(chosen), bsz):
         nodes = [done.nodes[i] for i in chosen[k : k + bsz]]
@@ -711,7 +707,7 @@ def _modes(ctx: _Ctx) -> pa.Table:
 
 def _exposure(done: _Done) -> pa.Table:
     """The windows each planned branch's children were planned over (det.uncertainty), built
-    column by column (the fine study's are 650,000 rows)."""
+    column by column (the fine study's are 246,466 rows)."""
     planned = [(nd.branch_id, p) for nd, p in zip(done.nodes, done.plans) if p is not None]
     n = np.array([len(p.windows) for _, p in planned], dtype=np.int64)
     first = np.repeat(np.cumsum(n) - n, n)

@@ -76,7 +76,7 @@ class BranchingSpec:
 @dataclass(frozen=True)
 class RunSpec:
     out_dir: Path | None = None  # None: results/<study name> under the working directory
-    batch_size: int = 1024  # branches per simulator call (padded: one compiled shape)
+    batch_size: int = 1024  # branches per simulator call and per committed part
     devices: int = 1  # devices the runner spreads a batch over
     record_worst: int = 3  # trajectories kept of the N worst branches per class
     dt: float = 0.05  # vehicle integration step [s]

@@ -154,12 +154,16 @@ def test_diverged_branch_is_sim_error_and_the_study_completes(tmp_path):
     )
 
 
-def test_same_seed_same_results_and_fixed_batch_shape(tmp_path):
+def test_same_seed_same_results_and_batches_of_batch_size(tmp_path):
     sim = FakeSim()
     a, b = run(tmp_path, "a", sim=sim), run(tmp_path, "b")
     for name in ("branches.parquet", "events.parquet", "summary.parquet"):
         assert table(a, name).equals(table(b, name))
-    assert set(sim.batch_sizes) == {64}  # every call padded to batch_size: one compiled shape
+    # calls: the root, each depth in batches of batch_size (64) and a last smaller one, the
+    # recorded branches; no padding rows (the runner's slots keep the compiled shape)
+    n = table(a, "branches.parquet").depth.value_counts().sort_index().tolist()
+    batches = [k for d in n[1:] for k in [64] * (d // 64) + [d % 64] * (d % 64 > 0)]
+    assert sim.batch_sizes[:-1] == [1, *batches] and 1 <= sim.batch_sizes[-1] <= 64
 
 
 def test_events_timeseries_and_manifest(tmp_path):
