@@ -126,7 +126,7 @@ class _Ctx:
 
     def windows(self, node: Node) -> tuple[Window, ...]:
         """The exposure windows after ``node``'s branch time; computed once per time (the
-        branches of one window, all its modes, share them: ~120 times for 10,000 branches)."""
+        branches of one window, all its modes, share them: 154 times for 10,319 branches)."""
         t = node.t_branch
         if t not in self.after:
             b = self.study.branching

@@ -23,6 +23,7 @@ from reports.template import page
 SIDE_SECTIONS = (sections.transients,)  # drawn by the second process
 SIDE_MIN_SERIES = 8  # recorded trajectories from which it pays: that process takes ~1.5 s to
 # start (its imports and the run folder), the fine study's 12 transients ~3.6 s to draw
+SIDE_TIMEOUT_S = 600.0  # a second process that has not answered by then is stopped
 
 
 def render(run_dir: str | Path) -> str:
@@ -40,7 +41,8 @@ def render(run_dir: str | Path) -> str:
 def _sections(run: RunData) -> list[sections.Section]:
     """Every section of sections.ALL, in order: SIDE_SECTIONS by a second process when the
     run has SIDE_MIN_SERIES recorded trajectories or more and the machine more than one core.
-    A section that process fails to give is drawn here (so its error, if any, is raised here)."""
+    A section that process fails to give (an error, or no answer in SIDE_TIMEOUT_S) is drawn
+    here, so its error, if any, is raised here."""
     if len(run.branch_ts) < SIDE_MIN_SERIES or (os.cpu_count() or 1) < 2:
         return [s(run) for s in sections.ALL]
     # a fresh interpreter, not a fork of this one (which may run JAX's threads), that imports
@@ -55,7 +57,11 @@ def _sections(run: RunData) -> list[sections.Section]:
     }
     here = {s: s(run) for s in sections.ALL if s not in side}
     for s, proc in side.items():
-        out, _ = proc.communicate()
+        try:
+            out, _ = proc.communicate(timeout=SIDE_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, _ = proc.communicate()
         here[s] = tuple(json.loads(out)) if proc.returncode == 0 else s(run)
     return [here[s] for s in sections.ALL]
 

@@ -154,7 +154,8 @@ def test_rebuild_in_a_fresh_process_is_byte_identical(electric):
 
 def test_transients_drawn_by_a_second_process_give_the_same_page(electric, monkeypatch):
     """reports.build draws the transients in a second process for runs with many trajectories:
-    the page is the one this process draws alone; if that process fails, this one draws them."""
+    the page is the one this process draws alone; if that process fails or does not answer in
+    time, this one draws them."""
     alone = (electric / "report.html").read_text()  # the fixture's: every section drawn here
     started, real = [], subprocess.Popen
 
@@ -164,11 +165,13 @@ def test_transients_drawn_by_a_second_process_give_the_same_page(electric, monke
 
     monkeypatch.setattr(reports.build.subprocess, "Popen", popen)
     monkeypatch.setattr(reports.build, "SIDE_MIN_SERIES", 1)
-    assert reports.build.render(electric) == alone
-    assert [p.returncode for p in started] == [0]
+    assert reports.build.render(electric) == alone  # drawn there
+    monkeypatch.setattr(reports.build, "SIDE_TIMEOUT_S", 1e-3)
+    assert reports.build.render(electric) == alone  # no answer in time: stopped, drawn here
     monkeypatch.setattr(reports.build.sys, "executable", "/bin/false")
-    assert reports.build.render(electric) == alone
-    assert [p.returncode for p in started] == [0, 1]
+    assert reports.build.render(electric) == alone  # failed: drawn here
+    ok, stopped, failed = (p.returncode for p in started)
+    assert ok == 0 and stopped < 0 and failed == 1
 
 
 def test_headline_matches_summary_and_targets(electric):
