@@ -140,6 +140,8 @@ def test_report_has_at_least_six_decodable_figures(electric):
 
 
 def test_rebuild_in_a_fresh_process_is_byte_identical(electric):
+    # the fixture's page was drawn in one process; this rebuild draws the transients in a second
+    assert len(load_run(electric).branch_ts) >= reports.build.SIDE_MIN_SERIES
     first = (electric / "report.html").read_bytes()
     proc = subprocess.run(
         [sys.executable, "-m", "reports.cli", str(electric)],
@@ -152,11 +154,15 @@ def test_rebuild_in_a_fresh_process_is_byte_identical(electric):
     assert not list(electric.glob(".report.*"))  # no temp file left behind
 
 
-def test_transients_drawn_by_a_second_process_give_the_same_page(electric, monkeypatch):
-    """reports.build draws the transients in a second process for runs with many trajectories:
-    the page is the one this process draws alone; if that process fails or does not answer in
-    time, this one draws them."""
-    alone = (electric / "report.html").read_text()  # the fixture's: every section drawn here
+def test_a_section_drawn_by_a_second_process_is_the_one_drawn_here(electric, monkeypatch):
+    """reports.build._sections: a section the second process draws is the one this process
+    draws; one it fails to give, or does not give in time, is drawn here. (The transients go
+    there in test_rebuild_in_a_fresh_process_is_byte_identical, whose run has 8 trajectories.)"""
+    run = load_run(electric)
+    monkeypatch.setattr(sections, "ALL", (sections.headline, sections.details))  # quick ones
+    monkeypatch.setattr(reports.build, "SIDE_SECTIONS", (sections.details,))
+    monkeypatch.setattr(reports.build, "SIDE_MIN_SERIES", 1)
+    alone = [s(run) for s in sections.ALL]
     started, real = [], subprocess.Popen
 
     def popen(*args, **kw):
@@ -164,12 +170,11 @@ def test_transients_drawn_by_a_second_process_give_the_same_page(electric, monke
         return started[-1]
 
     monkeypatch.setattr(reports.build.subprocess, "Popen", popen)
-    monkeypatch.setattr(reports.build, "SIDE_MIN_SERIES", 1)
-    assert reports.build.render(electric) == alone  # drawn there
+    assert reports.build._sections(run) == alone  # drawn there
     monkeypatch.setattr(reports.build, "SIDE_TIMEOUT_S", 1e-3)
-    assert reports.build.render(electric) == alone  # no answer in time: stopped, drawn here
+    assert reports.build._sections(run) == alone  # no answer in time: stopped, drawn here
     monkeypatch.setattr(reports.build.sys, "executable", "/bin/false")
-    assert reports.build.render(electric) == alone  # failed: drawn here
+    assert reports.build._sections(run) == alone  # failed: drawn here
     ok, stopped, failed = (p.returncode for p in started)
     assert ok == 0 and stopped < 0 and failed == 1
 
