@@ -207,11 +207,11 @@ def _simulate(
     t0 = np.array([nd.t0 for nd in nodes], dtype=np.float64)
     faults = stack([fault_set([m.event(t) for m, t in zip(nd.path, nd.onsets)], ctx.k, dtype=ctx.fault_dtype)
                     for nd in nodes])
-    # a recording call plans no children (det.simulator.Simulator.run): it saves nothing
-    save = np.full((n, 0 if record is not None else ctx.n_saves), horizon, dtype=np.float64)
-    for i, nd in enumerate(nodes if record is None else ()):
-        on = _save_times(ctx, nd, horizon)
-        save[i, : len(on)] = on
+    save = np.full((n, ctx.n_saves), horizon, dtype=np.float64)
+    if record is None:  # a recording call plans no children (Simulator.run): it saves nothing
+        for i, nd in enumerate(nodes):
+            on = _save_times(ctx, nd, horizon)
+            save[i, : len(on)] = on
     used = np.flatnonzero((save < horizon).any(axis=0))
     save = save[:, : used[-1] + 1 if used.size else 0]  # column j: window j of each branch
     rec = np.zeros(n, dtype=bool) if record is None else np.asarray(record, dtype=bool)
