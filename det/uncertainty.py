@@ -99,12 +99,14 @@ def _incidence(rows: np.ndarray, n_rows: int) -> sparse.csr_array:
 
 def _failed_slots(b, events, flown: dict[str, int], slot: list[str]) -> tuple[dict, dict]:
     """Per branch id: the flown mode of its last fault and the slots failed on its path."""
-    failed: dict[int, frozenset[str]] = {int(r): frozenset() for r in b.branch_id[b.parent_id < 0]}
+    bid, pid = b.branch_id.to_numpy(), b.parent_id.to_numpy()
+    failed: dict[int, frozenset[str]] = {int(r): frozenset() for r in bid[pid < 0]}
+    mode_id = dict(zip(events.index.to_numpy().tolist(), events.mode_id.tolist()))
     mode_of: dict[int, int] = {}
-    child = b.parent_id >= 0
-    for bid, pid in zip(b.branch_id[child], b.parent_id[child]):  # parents come first
-        mode_of[bid] = flown[events.loc[bid, "mode_id"]]
-        failed[bid] = failed[pid] | {slot[mode_of[bid]]}
+    child = pid >= 0
+    for c, p in zip(bid[child].tolist(), pid[child].tolist()):  # parents come first
+        mode_of[c] = flown[mode_id[c]]
+        failed[c] = failed[p] | {slot[mode_of[c]]}
     return mode_of, failed
 
 
@@ -121,13 +123,13 @@ def _windows(exposure, row: dict[int, int], failed: dict, n_channels: int) -> tu
     duration = np.zeros(shape)
     start = np.full(shape, np.inf)
     hazard = np.ones(shape + (n_channels + 1,))
-    kind[p, w] = [kinds.setdefault((ph, failed[int(b)]), len(kinds)) for ph, b in zip(e.phase.to_numpy(), bids)]
+    kind[p, w] = [kinds.setdefault((ph, failed[b]), len(kinds)) for ph, b in zip(e.phase.tolist(), bids.tolist())]
     t_start = e.t_start.to_numpy()
     duration[p, w] = e.t_end.to_numpy() - t_start
     start[p, w] = t_start
     if n_channels and len(e):
         hazard[p, w, :n_channels] = np.stack(e.hazard_multiplier.to_numpy())
-    planned = np.array([row[int(bid)] for bid in ids], dtype=np.int64)
+    planned = np.array([row[bid] for bid in ids.tolist()], dtype=np.int64)
     return planned, kind, duration, start, hazard, kinds
 
 
@@ -145,7 +147,7 @@ def load_tree(out: Path) -> Tree:
     b = _read(out, "branches.parquet").sort_values("branch_id").reset_index(drop=True)
     modes, exposure = _read(out, "modes.parquet"), _read(out, "exposure.parquet")
     events = _read(out, "events.parquet").set_index("branch_id")
-    row = {int(i): r for r, i in enumerate(b.branch_id)}
+    row = {i: r for r, i in enumerate(b.branch_id.tolist())}
     rate_ids = list(dict.fromkeys(modes.rate_id))
     rate_index = {k: i for i, k in enumerate(rate_ids)}
     first = modes.drop_duplicates("flown_mode_id")
@@ -160,9 +162,9 @@ def load_tree(out: Path) -> Tree:
     planned, kind, duration, start, hazard, kinds = _windows(exposure, row, failed, n_channels)
     rooted = np.flatnonzero(b.parent_id.to_numpy() >= 0)
     order = rooted[np.argsort(b.depth.to_numpy()[rooted], kind="stable")]
-    plan_of = {int(r): p for p, r in enumerate(planned)}
-    parent = np.array([row[int(b.parent_id[r])] for r in order], dtype=np.int64)
-    parent_plan = np.array([plan_of[int(r)] for r in parent], dtype=np.int64)
+    plan_of = {r: p for p, r in enumerate(planned.tolist())}
+    parent = np.array([row[i] for i in b.parent_id.to_numpy()[order].tolist()], dtype=np.int64)
+    parent_plan = np.array([plan_of[r] for r in parent.tolist()], dtype=np.int64)
     t = b.t_branch.to_numpy()[order]
     window = np.sum(start[parent_plan] <= t[:, None], axis=1) - 1  # the window holding t_branch
     ids = b.branch_id.to_numpy()[order]
@@ -186,7 +188,7 @@ def load_tree(out: Path) -> Tree:
         window,
         a_c - start[parent_plan, window],
         b_c - a_c,
-        np.array([mode_of[int(b.branch_id[r])] for r in order], dtype=np.int64),
+        np.array([mode_of[i] for i in b.branch_id.to_numpy()[order].tolist()], dtype=np.int64),
         b.depth.to_numpy()[order],
         b.outcome.to_numpy(),
         np.where(b.parent_id.to_numpy() < 0, b.abs_probability.to_numpy(), 1.0),
