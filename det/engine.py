@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import bisect
 import dataclasses
+import functools
 import inspect
 import math
 import platform
@@ -54,10 +55,11 @@ from det.tree import (
     Window,
     channel_of,
     eligible,
+    eligible_index,
     hazard,
     hazard_channels,
     mission_grid,
-    peak_rates,
+    phase_rates,
     plan_children,
     split_child,
     window_multipliers,
@@ -117,12 +119,17 @@ class _Ctx:
     channel: dict[str, int] | None = None  # flown mode id -> its channel (-1: constant rate)
     draws: dict[str, np.ndarray] | None = None  # sampled parameters {quantity: (N,)}, or None
     after: dict[float, tuple[Window, ...]] = dataclasses.field(default_factory=dict)  # windows()
-    peak_rate: dict[str, float] = dataclasses.field(default_factory=dict)  # phase: largest rate [1/s]
+    rates: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)  # phase: (M,) rates of modes [1/s]
 
     @property
     def weight(self) -> float:
         """Weight of one parameter sample (1 without sampling)."""
         return 1.0 if self.draws is None else 1.0 / len(next(iter(self.draws.values())))
+
+    @functools.cached_property
+    def peak_rate(self) -> dict[str, float]:
+        """{phase: the largest constant rate [1/s] among the modes there} (0 with none)."""
+        return {ph: float(r.max(initial=0.0)) for ph, r in self.rates.items()}
 
     def windows(self, node: Node) -> tuple[Window, ...]:
         """The exposure windows after ``node``'s branch time; computed once per time (the
@@ -194,7 +201,7 @@ def _context(study: Study, sim: Simulator, catalog_modes: list[FaultMode]) -> _C
         channels,
         dict(zip((m.mode_id for m in flown), channel_of(flown, channels).tolist())),
         study.uncertainty.parameters.draw() if study.uncertainty.parameters.samples else None,
-        peak_rate=peak_rates(flown, {w.phase for w in grid}),
+        rates=phase_rates(flown, {w.phase for w in grid}),
     )
 
 
@@ -267,7 +274,8 @@ def _plan(ctx: _Ctx, node: Node, outcome: int, t_end: float, hazard: np.ndarray)
     mult = np.asarray(hazard, np.float64).reshape(len(ws), len(ctx.channels))
     if node.depth > 0:
         ws = [w for w in ws if w.onset < t_end]  # no fault after the branch has landed
-    modes = eligible(ctx.modes, node.path)
+    keep = eligible_index(ctx.modes, node.path)
+    modes = [ctx.modes[i] for i in keep]
     return plan_children(
         ws,
         modes,
@@ -275,6 +283,7 @@ def _plan(ctx: _Ctx, node: Node, outcome: int, t_end: float, hazard: np.ndarray)
         ctx.study.branching.probability_cutoff * ctx.weight,
         mult[: len(ws)],
         np.array([ctx.channel[m.mode_id] for m in modes], dtype=np.int64),
+        {ph: r[keep] for ph, r in ctx.rates.items()},
     )
 
 

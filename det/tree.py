@@ -113,15 +113,22 @@ def _rate_per_s(mode: FaultMode, phase: str) -> float:
     return mode.rate_per_h / SECONDS_PER_HOUR if applies else 0.0
 
 
-def peak_rates(modes: list[FaultMode], phases: set[str]) -> dict[str, float]:
-    """{phase: the largest constant rate [1/s] among ``modes`` there} (0 with none)."""
-    return {ph: max((_rate_per_s(m, ph) for m in modes), default=0.0) for ph in phases}
+def phase_rates(modes: list[FaultMode], phases: set[str]) -> dict[str, np.ndarray]:
+    """{phase: (M,) constant rate [1/s] of each of ``modes`` there}: a branch's rate table is
+    these rows (:func:`hazard`), computed once per study, not mode by mode for every branch."""
+    return {ph: np.array([_rate_per_s(m, ph) for m in modes], dtype=float) for ph in phases}
+
+
+def eligible_index(modes: list[FaultMode], path: tuple[FaultMode, ...]) -> np.ndarray:
+    """Positions in ``modes`` of those that can still happen after the faults on ``path``: a
+    failed slot's modes are out."""
+    failed = {(m.component, m.slot) for m in path}
+    return np.array([i for i, m in enumerate(modes) if (m.component, m.slot) not in failed], dtype=np.int64)
 
 
 def eligible(modes: list[FaultMode], path: tuple[FaultMode, ...]) -> list[FaultMode]:
-    """Modes that can still happen after the faults on ``path``: a failed slot's modes are out."""
-    failed = {(m.component, m.slot) for m in path}
-    return [m for m in modes if (m.component, m.slot) not in failed]
+    """The modes of :func:`eligible_index`."""
+    return [modes[i] for i in eligible_index(modes, path)]
 
 
 def window_probability(rate, total, h_a, duration) -> np.ndarray:
@@ -156,14 +163,13 @@ class Hazard:
 
 def hazard(
     windows: list[Window], modes: list[FaultMode], multipliers: np.ndarray | None = None,
-    channel: np.ndarray | None = None,
+    channel: np.ndarray | None = None, rates: dict[str, np.ndarray] | None = None,
 ) -> Hazard:
     """Rates and cumulative hazard of ``modes`` over ``windows`` (in time order); ``multipliers``
     (W, C): hazard channel multipliers per window (:func:`window_multipliers`), ``channel`` (M,)
-    the modes' channels (:func:`channel_of`, -1: constant rate); None: constant rates."""
-    by_phase = {
-        ph: np.array([_rate_per_s(m, ph) for m in modes]) for ph in {w.phase for w in windows}
-    }
+    the modes' channels (:func:`channel_of`, -1: constant rate); None: constant rates.
+    ``rates``: :func:`phase_rates` of ``modes`` for the windows' phases (None: computed here)."""
+    by_phase = rates if rates is not None else phase_rates(modes, {w.phase for w in windows})
     rate = np.stack([by_phase[w.phase] for w in windows]).reshape(len(windows), len(modes))
     if multipliers is not None and channel is not None:
         rate = rate * np.concatenate([multipliers, np.ones((len(windows), 1))], axis=1)[:, channel]
@@ -203,14 +209,15 @@ def window_multipliers(windows: list[Window], knot_t: np.ndarray, knot_e: np.nda
 def plan_children(
     windows: list[Window], modes: list[FaultMode], parent_abs: float, cutoff: float,
     multipliers: np.ndarray | None = None, channel: np.ndarray | None = None,
+    rates: dict[str, np.ndarray] | None = None,
 ) -> Plan:
     """Children of a branch over its exposure ``windows`` (from :func:`windows_after`) among
     ``modes`` (already :func:`eligible`), in window order then mode order. ``multipliers`` (W, C):
     channel multipliers per window (:func:`window_multipliers`), ``channel`` (M,) the modes'
-    channels (:func:`channel_of`); None: constant rates."""
+    channels (:func:`channel_of`); None: constant rates. ``rates`` as in :func:`hazard`."""
     if not windows or not modes:
         return Plan((), 1.0, 0.0, tuple(windows), multipliers)
-    hz = hazard(windows, modes, multipliers, channel)
+    hz = hazard(windows, modes, multipliers, channel, rates)
     dur = np.array([w.b - w.a for w in windows])
     p = window_probability(hz.rate, hz.total[:, None], hz.h_start[:, None], dur[:, None])
     kept = (hz.rate > 0) & (parent_abs * p >= cutoff)  # p: (W, M) conditional on the parent
