@@ -56,7 +56,10 @@ INLINE = frozenset(("jit", "pjit", "closed_call", "core_call", "custom_jvp_call"
 
 def batch_last(fun: Callable, batched: Sequence[bool]) -> Callable:
     """fun(*args) for a batch: each leaf of an argument flagged in `batched` has a trailing
-    batch axis (the others are shared by the batch); every leaf of the result gets one."""
+    batch axis (the others are shared by the batch); every leaf of the result gets one. fun is
+    traced once per argument signature (one branch's shapes): programs of other batch sizes
+    (the pool's and the recording's) replay the same jaxpr."""
+    traced: dict = {}  # (tree, one branch's shapes and dtypes) -> (closed jaxpr, result shape)
 
     def batched_fun(*args):
         if len(args) != len(batched):
@@ -70,13 +73,23 @@ def batch_last(fun: Callable, batched: Sequence[bool]) -> Callable:
         size = sizes.pop()
         one = [jax.ShapeDtypeStruct(np.shape(x)[:-1] if f else np.shape(x), x.dtype)
                for x, f in zip(leaves, flags)]
-        closed = jax.make_jaxpr(lambda *ls: fun(*jax.tree.unflatten(tree, ls)), return_shape=True)
-        jaxpr, shape = closed(*one)
-        outs = _replay(jaxpr.jaxpr, jaxpr.consts, leaves, flags, size)
-        outs = [x if f else _with_axis(x, size) for x, f in outs]
-        return jax.tree.unflatten(jax.tree.structure(shape), outs)
+        key = (tree, tuple((x.shape, x.dtype) for x in one))
+        if key not in traced:
+            closed = jax.make_jaxpr(lambda *ls: fun(*jax.tree.unflatten(tree, ls)), return_shape=True)(*one)
+            if any(isinstance(c, jax.core.Tracer) for c in closed[0].consts):
+                return _apply(closed, leaves, flags, size)  # closes over an outer trace: not kept
+            traced[key] = closed
+        return _apply(traced[key], leaves, flags, size)
 
     return batched_fun
+
+
+def _apply(closed, leaves, flags, size: int):
+    """The traced (jaxpr, result shape) of one branch replayed on the batch's leaves."""
+    jaxpr, shape = closed
+    outs = _replay(jaxpr.jaxpr, jaxpr.consts, leaves, flags, size)
+    outs = [x if f else _with_axis(x, size) for x, f in outs]
+    return jax.tree.unflatten(jax.tree.structure(shape), outs)
 
 
 def _with_axis(x, size: int):

@@ -17,7 +17,7 @@ rows (the default) the program is the one without them.
 """
 from __future__ import annotations
 
-from functools import partial
+from functools import cache, partial
 
 import jax
 import jax.numpy as jnp
@@ -58,9 +58,11 @@ def _save(cfg: VehicleConfig, chunk: int, s: VehicleState, save_t, saved, ptr):
     return saved, ptr + hit.astype(jnp.int32)
 
 
+@cache
 def batched_step(cfg: VehicleConfig, row_leaves: tuple[int, ...] = ()):
     """step for a batch with the branch axis last: (p, states, faults, rows) -> (states,
-    outputs), p shared but for its row_leaves (sim_jax.batch_last)."""
+    outputs), p shared but for its row_leaves (sim_jax.batch_last); one per configuration, so
+    that the pool's and the recording's programs trace the vehicle's step once."""
     return batch_last(lambda p, s, f, rows: step(cfg, with_rows(p, row_leaves, rows), s, f),
                       (False, True, True, True))
 

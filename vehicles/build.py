@@ -32,7 +32,6 @@ from vehicles.common import VehicleSpec
 from vehicles.configurations import MITIGATION as CONFIG_MITIGATION
 from vehicles.configurations import Design, design_all
 
-F32 = jnp.float32
 SCHEDULE_FRACTIONS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.12)  # of the cruise speed
 COLLECTIVE_RANGE = (np.radians(-5.0), np.radians(35.0))  # [rad] commanded blade pitch
 # [m] anti-windup bound of the climb-rate integrator: a variable-RPM vehicle holds a steady
@@ -395,9 +394,13 @@ def vehicle_params(s: VehicleSpec, mission_name: str, wind: atmosphere.WindParam
 
 
 def to_f32(tree):
-    """Floating leaves to float32 (batched runs), integer leaves kept."""
-    return jax.tree.map(lambda a: jnp.asarray(a, F32) if jnp.issubdtype(jnp.asarray(a).dtype, jnp.floating)
-                        else jnp.asarray(a), tree)
+    """Floating leaves to float32 (batched runs), the others in JAX's dtypes (int32 for int64):
+    host arrays, converted by NumPy (the same rounding as XLA's, without a compiled conversion
+    for every leaf shape)."""
+    def one(a):
+        a = np.asarray(a)
+        return a.astype(np.float32 if np.issubdtype(a.dtype, np.floating) else jax.dtypes.canonicalize_dtype(a.dtype))
+    return jax.tree.map(one, tree)
 
 
 def initial_state(s: VehicleSpec, p: VehicleParams, hover: TrimPoint | None = None) -> VehicleState:
