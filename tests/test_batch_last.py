@@ -124,3 +124,24 @@ def test_a_batch_needs_one_size_and_a_flag_per_argument():
         batch_last(lambda a: a, (False,))(x)
     with pytest.raises(TypeError, match="2 arguments for 1"):
         batch_last(lambda a, b: a, (True,))(x, x)
+
+
+def test_one_branch_is_traced_once_for_every_batch_size_but_an_outer_trace_is_not_kept():
+    calls = []
+
+    def fun(x, k):
+        calls.append(1)
+        return jnp.sin(x) * k
+
+    f = batch_last(fun, (True, True))
+    for b in (B, 2 * B, B):
+        x, k = RNG.normal(size=(3, b)).astype(np.float32), RNG.normal(size=b).astype(np.float32)
+        np.testing.assert_allclose(f(x, k), np.sin(x) * k, rtol=1e-6, atol=1e-7)
+    assert len(calls) == 1  # the pool's and the recording's programs share the vehicle's trace
+    f(np.ones((2, B), np.float32), np.ones(B, np.float32))
+    assert len(calls) == 2  # another branch shape is another trace
+
+    # a function closing over a value of an enclosing trace is traced afresh every time
+    outer = jax.jit(lambda c, x: batch_last(lambda y: y * c, (True,))(x))
+    np.testing.assert_allclose(outer(2.0, np.ones((3, B), np.float32)), 2.0)
+    np.testing.assert_allclose(outer(3.0, np.ones((3, B), np.float32)), 3.0)
