@@ -33,7 +33,9 @@ def frame(states, outputs, gear_ratio: np.ndarray, rotor_nodes, drive_nodes) -> 
     end = np.asarray(states.done)
     n = int(np.argmax(end)) + 1 if end.any() else len(t)
     euler, vel, pos = (np.asarray(a)[:n] for a in (b.euler, b.vel, b.pos))
-    v_ned = np.einsum("tij,tj->ti", np.asarray(_rotations(euler)), vel)
+    # rotated at the recording's full length, the same for every branch of a recording call:
+    # one compile of _rotations for them all, not one per trajectory length (~50 ms each)
+    v_ned = np.einsum("tij,tj->ti", np.asarray(_rotations(np.asarray(b.euler)))[:n], vel)
     cols: dict[str, np.ndarray] = {
         "t": t[:n],
         "phase": np.array(PHASES, dtype=object)[np.asarray(outputs.phase)[:n]],
