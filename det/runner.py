@@ -30,10 +30,13 @@ CALL_CHUNKS = 100  # chunks per compiled call
 RECORD_EVERY = CHUNK_STEPS  # record one sample per chunk: the samples are the saves' candidates
 RECORD_BUCKET = 8  # recorded branches per device are flown in padded groups of this size
 RECORD_CALL = 300  # samples per compiled recording call
-REFILL_FRACTION = 4  # a call returns to have its slots refilled once 1/REFILL_FRACTION have ended
-# (4 against 8, same process, alternating: fine study engine 110/150/113 -> 92/135/98 s in 365
-# calls instead of 450, flagship 15.9/15.0 -> 14.0/14.2 s; each call costs far more than its
-# dispatch. At 2 the long branches stall the pool: a call waits for half its slots to end)
+REFILL_FRACTION = 16  # a call returns to have its slots refilled once 1/REFILL_FRACTION have ended
+# (the fine study's engine, programs compiled, one process, alternating: 4: 93.6 s in 66 calls,
+# 88.8 % of slot-steps live; 8: 94.7 / 86.0 s, 102 calls, 93.1 %; 16: 85.8 / 82.3 s, 164 calls,
+# 95.2 %; 32: 75.3 / 79.0 s against 16's 78.7 s, 264 calls, 96.9 %: a call's fixed cost, ~8 ms
+# on the device (calls of 1 to 100 chunks) and its refill, costs less than slots left idle until
+# a quarter had ended; the flagship's 256 slots 15.4 / 17.6 -> 15.4 / 18.6 s. When the saves
+# returned calls early, at 365-450 calls, 8 was slower than 4)
 SAVE_WINDOW = 16  # save times a pool slot carries into a call (it returns before one could fill up)
 POOL_SHRINK = 8  # a pool drains into one of 1/POOL_SHRINK its slots once nothing waits ...
 MIN_POOL = 128  # ... down to this many slots: a drain pool is a second program (~10 s to compile
