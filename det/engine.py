@@ -54,7 +54,6 @@ from det.tree import (
     Plan,
     Window,
     channel_of,
-    eligible,
     eligible_index,
     hazard,
     hazard_channels,
@@ -274,17 +273,25 @@ def _plan(ctx: _Ctx, node: Node, outcome: int, t_end: float, hazard: np.ndarray)
     mult = np.asarray(hazard, np.float64).reshape(len(ws), len(ctx.channels))
     if node.depth > 0:
         ws = [w for w in ws if w.onset < t_end]  # no fault after the branch has landed
-    keep = eligible_index(ctx.modes, node.path)
-    modes = [ctx.modes[i] for i in keep]
+    modes, channel, rates = _eligible(ctx, node.path)
     return plan_children(
         ws,
         modes,
         node.abs_probability,
         ctx.study.branching.probability_cutoff * ctx.weight,
         mult[: len(ws)],
-        np.array([ctx.channel[m.mode_id] for m in modes], dtype=np.int64),
-        {ph: r[keep] for ph, r in ctx.rates.items()},
+        channel,
+        rates,
     )
+
+
+def _eligible(ctx: _Ctx, path: tuple[FaultMode, ...]) -> tuple[list[FaultMode], np.ndarray, dict[str, np.ndarray]]:
+    """The modes that can still happen after the faults on ``path`` (det.tree.eligible_index),
+    their hazard channels (M,) and their per-phase rate rows (det.tree.phase_rates)."""
+    keep = eligible_index(ctx.modes, path)
+    modes = [ctx.modes[i] for i in keep]
+    channel = np.array([ctx.channel[m.mode_id] for m in modes], dtype=np.int64)
+    return modes, channel, {ph: r[keep] for ph, r in ctx.rates.items()}
 
 
 def _child(node: Node, c: Child, branch_id: int, t_start: float | None = None) -> Node:
@@ -499,9 +506,8 @@ def _halves(ctx: _Ctx, done: _Done, split: list[Node]) -> tuple[list[Node], list
     for nd in split:
         parent = done.nodes[row[nd.parent_id]]
         if parent.branch_id not in hazards:
-            plan, modes = done.plans[row[parent.branch_id]], eligible(ctx.modes, parent.path)
-            channel = np.array([ctx.channel[m.mode_id] for m in modes], dtype=np.int64)
-            hazards[parent.branch_id] = hazard(list(plan.windows), modes, plan.hazard, channel)
+            plan, (modes, channel, rates) = done.plans[row[parent.branch_id]], _eligible(ctx, parent.path)
+            hazards[parent.branch_id] = hazard(list(plan.windows), modes, plan.hazard, channel, rates)
         pts = points[parent.branch_id]
         for half in split_child(hazards[parent.branch_id], nd.child, f):
             if parent.abs_probability * half.probability < cutoff:
