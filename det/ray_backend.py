@@ -8,8 +8,9 @@ go to the actors longest remaining flight first, each to the least loaded actor;
 flies its share with ``sim.run`` and the results are put back in row order, so the engine gets
 the same RunResult as from the local simulator. Within
 one compiled program a row's result does not depend on its slot or its neighbours, and
-programs of up to 32 slots agree with each other (sim_jax.linalg): there the two backends agree
-bit for bit. Larger or multi-device programs differ in the last float bits between backends.
+one-device programs of any multiple of det.runner.LANES slots agree with each other (measured
+at 16 to 256 slots, sim_jax.linalg): the backends agree bit for bit with a one-device local run.
+Two-device programs differ from one-device ones in the last float bits.
 
 Failures: an actor that dies is restarted by Ray (``max_restarts``) and its task re-sent
 (``max_task_retries``); a task's rows come back from exactly one successful attempt, so none is

@@ -28,7 +28,13 @@ from vehicles import build, describe, parameter_samples, registry
 CHUNK_STEPS = 20  # steps between save checks (1 s at dt 0.05 s)
 CALL_CHUNKS = 100  # chunks per compiled call
 RECORD_EVERY = CHUNK_STEPS  # record one sample per chunk: the samples are the saves' candidates
-RECORD_BUCKET = 8  # recorded branches per device are flown in padded groups of this size
+LANES = 16  # a program's slots per device are a multiple of this: XLA's CPU code flies the last
+# slot of a 4-, 8- or 12-slot program with other last float bits than the others (the same faulted
+# row in every slot, 2026-12-18, AVX-512 and AVX2 alike), while at 16, 32, 48, 64, 128 and 256
+# slots every slot gives the same bits and the programs agree with each other; so a row's result
+# does not depend on the slot it is refilled into, nor on the pool it drains into or the Ray
+# actor that flies it
+RECORD_BUCKET = LANES  # recorded branches per device are flown in padded groups of this size
 RECORD_CALL = 300  # samples per compiled recording call
 REFILL_FRACTION = 16  # a call returns to have its slots refilled once 1/REFILL_FRACTION have ended
 # (the fine study's engine, programs compiled, one process, alternating: 4: 93.6 s in 66 calls,
@@ -61,8 +67,8 @@ class JaxSimulator:
         self._s0 = build.initial_state(self.spec, self.params)._replace(hazard=np.zeros(len(hp.model), np.float32))
         self._row_leaves, self._rows = (), []  # params leaves set per sample, (N, ...) each
         self.dt_s = dt
-        self.batch_size = batch_size
         self.devices = max(1, min(devices, len(jax.devices())))
+        self.batch_size = -(-batch_size // (LANES * self.devices)) * LANES * self.devices  # pool slots (LANES)
         # pool calls so far: slot-steps computed, branch-steps of live branches among them, seconds
         self.pool_stats = {"calls": 0, "slot_steps": 0.0, "live_steps": 0.0, "seconds": 0.0}
         self.horizon_s = 4.0 * 3600.0  # until the nominal flight tells the mission's length
@@ -172,7 +178,7 @@ class JaxSimulator:
     def _tiers(self) -> list[int]:
         """Slot counts of the pools a batch flies through, largest first (POOL_SHRINK, MIN_POOL)."""
         tiers = [self.batch_size]
-        while tiers[-1] // POOL_SHRINK >= MIN_POOL and (tiers[-1] // POOL_SHRINK) % self.devices == 0:
+        while tiers[-1] // POOL_SHRINK >= MIN_POOL and (tiers[-1] // POOL_SHRINK) % (LANES * self.devices) == 0:
             tiers.append(tiers[-1] // POOL_SHRINK)
         return tiers
 

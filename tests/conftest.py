@@ -19,7 +19,7 @@ def hover_sim():
     """The electric quadrotor on hover:60 (one compiled recording program shared by the tests)."""
     from det.runner import JaxSimulator
 
-    return JaxSimulator("quad_electric", "hover:60", batch_size=8, devices=1)
+    return JaxSimulator("quad_electric", "hover:60", batch_size=16, devices=1)
 
 
 @pytest.fixture(scope="session")
@@ -27,7 +27,7 @@ def octo_hover():
     """The variable-RPM octocopter on hover:60 (its recording program shared by the tests)."""
     from det.runner import JaxSimulator
 
-    return JaxSimulator("octo_vrpm", "hover:60", batch_size=8, devices=1)
+    return JaxSimulator("octo_vrpm", "hover:60", batch_size=16, devices=1)
 
 
 @pytest.fixture(scope="session")
@@ -35,7 +35,7 @@ def leg2():
     """Nominal flight of ndarc:leg2 as a time-series DataFrame."""
     from det.runner import JaxSimulator
 
-    return JaxSimulator("quad_electric", "ndarc:leg2", batch_size=8, devices=1)
+    return JaxSimulator("quad_electric", "ndarc:leg2", batch_size=16, devices=1)
 
 
 @pytest.fixture

@@ -1,7 +1,8 @@
 """sim_jax.batch_last: a function batched with the branch axis last gives jax.vmap's results
 (every primitive rule against vmap on small functions; the vehicle step against vmap over a
 faulted hover), keeps the branch axis innermost inside the program, and gives a branch the same
-bits whatever the batch it flies in (det.ray_backend relies on that for 8- to 32-slot programs)."""
+bits whatever the batch it flies in (det.ray_backend relies on that: one-device programs of a
+multiple of det.runner.LANES slots)."""
 from __future__ import annotations
 
 import jax
@@ -9,11 +10,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from det.runner import LANES
 from sim_jax import vehicle
 from sim_jax.batch_last import batch_last
 from sim_jax.faults import fault_set, parse_fault_spec, stack
 
-B = 8
+B = LANES  # slots: every program the runner compiles has a multiple of them per device
 RNG = np.random.default_rng(7)
 SHARED = jnp.asarray(RNG.normal(size=(3, 3)), jnp.float32)  # a parameter shared by the batch
 TABLE = jnp.asarray(RNG.normal(size=9), jnp.float32)
@@ -111,7 +113,7 @@ def test_the_vehicle_step_flies_as_under_vmap_and_with_the_same_bits_in_any_batc
         else:
             np.testing.assert_array_equal(g, w)
     assert not np.array_equal(got[0], _faulted_hover(hover_sim, B)[0].mech.body.pos)  # it flew
-    wider = _flown(hover_sim, last, 4 * B)  # the same 8 branches four times over
+    wider = _flown(hover_sim, last, 4 * B)  # the same branches four times over
     for g, w in zip(got, wider):
         np.testing.assert_array_equal(g, w[..., :B])
 

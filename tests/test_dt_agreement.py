@@ -13,7 +13,7 @@ SPECS = ["motor1.no_torque@10", "rshaft2.shaft_break@10", "xshaft3.shaft_break@1
 
 
 def _outcomes(dt):
-    sim = JaxSimulator("quad_electric", "hover:40", batch_size=8, devices=1, dt=dt)
+    sim = JaxSimulator("quad_electric", "hover:40", batch_size=16, devices=1, dt=dt)
     b = len(SPECS)
     s0 = jax.tree.map(lambda a: np.broadcast_to(a, (b,) + np.shape(a)).copy(), sim.initial_state())
     faults = stack([fault_set([parse_fault_spec(s)], 3) for s in SPECS])

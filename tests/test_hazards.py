@@ -183,7 +183,7 @@ def test_the_carry_integrates_the_motor_load_the_drives_report():
     from sim_jax.faults import FaultEvent, fault_set
 
     linear = Hazard(hz.Model.LOAD, hz.Driver.SHAFT_LOAD, 0.0, 1.0, 1.0)
-    sim = JaxSimulator("quad_electric", "hover:60", batch_size=8, devices=1,
+    sim = JaxSimulator("quad_electric", "hover:60", batch_size=16, devices=1,
                        hazard_channels=[(C.MOTOR, i, linear) for i in range(4)])
     loss = FaultEvent(C.MOTOR, 0, E.NO_TORQUE, 20.0, 1.0, math.inf, 0.5)
     faults = [fault_set([], sim.cfg.n_fault_slots), fault_set([loss], sim.cfg.n_fault_slots)]

@@ -20,7 +20,7 @@ SPEC = quad_hybrid.SPEC
 def sim():
     from det.runner import JaxSimulator
 
-    return JaxSimulator("quad_hybrid", "hover:40", batch_size=8, devices=1)
+    return JaxSimulator("quad_hybrid", "hover:40", batch_size=16, devices=1)
 
 
 def _fly(sim, spec):
@@ -101,7 +101,7 @@ def test_ndarc_leg2_battery_gives_power_in_takeoff_and_hovers_not_in_cruise():
     """Paper V.B / Fig. 22 on the nominal NDARC leg (about 35 s of CPU)."""
     from det.runner import JaxSimulator
 
-    df = JaxSimulator("quad_hybrid", "ndarc:leg2", batch_size=8, devices=1).nominal
+    df = JaxSimulator("quad_hybrid", "ndarc:leg2", batch_size=16, devices=1).nominal
     for phase in ("takeoff", "hover_2", "hover_5", "hover_6"):
         seg = df[df["phase"] == phase]
         assert seg["battery_power"].min() > 0.04 * _bus_demand(seg).mean(), phase  # measured >= 15 kW

@@ -124,7 +124,7 @@ def test_nominal_leg2_follows_the_profile(name):
     from det.runner import JaxSimulator
 
     s = registry.spec(name)
-    df = JaxSimulator(name, "ndarc:leg2", batch_size=8, devices=1, dt=0.05).nominal
+    df = JaxSimulator(name, "ndarc:leg2", batch_size=16, devices=1, dt=0.05).nominal
     assert df["phase"].iloc[-1] == "landed"
     assert abs(df["x"].iloc[-1] - s.leg_length) < 2.0
     climb = df[df["phase"] == "climb"]["climb_rate"]

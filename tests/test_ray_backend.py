@@ -1,6 +1,6 @@
 """det.ray_backend on a local Ray cluster started here (ray.init(num_cpus=4), one per module):
 the same tables as the local backend, bit for bit (the JAX simulator on a 60 s hover, both
-backends flying 8-slot programs: sim_jax/linalg.py says which shapes agree; `-m slow`); with
+backends flying 16-slot one-device programs: sim_jax/linalg.py says which shapes agree; `-m slow`); with
 the fake simulator (tests/fake_sim.py) in the actors: `det run --backend ray` gives the local
 tables, an actor process killed mid-flight changes nothing and its rows are counted once, and
 --resume works across backends."""

@@ -83,28 +83,41 @@ def test_a_recording_feeds_host_arrays_to_every_call(leg2, monkeypatch):
 
 def test_a_pool_drains_into_a_smaller_one_with_the_same_flights(hover_sim, monkeypatch):
     """Once no row waits and few fly, a pool moves them to one of fewer slots (_tiers), their
-    states, saves and save pointers written back and resumed there: twelve rows through eight
-    slots, then four, give the same bits as through eight alone."""
+    states, saves and save pointers written back and resumed there: 36 rows through 32 slots,
+    then 16, give the same bits as through 32 alone (the rows refilled into other slots, and
+    resumed in another program: runner.LANES)."""
     from det import runner
 
     specs = [["rshaft1.shaft_break@3"], [], ["motor1.no_torque@5"], ["motor3.low_torque@2*0.6"],
              ["rshaft2.shaft_break@8"], [], ["motor2.no_torque@20"], ["rshaft4.shaft_break@30"],
-             ["motor4.low_torque@4*0.3"], [], ["rshaft3.shaft_break@45"], ["motor1.no_torque@50"]]
-    # refills once a quarter of the slots has ended (the call boundaries this test was written
-    # for: with 1/16, one row's drained flight ends up to 1.6e-7 off in two components of a
-    # three-vector of its state, a 4- and an 8-slot program not giving the same bits there)
-    monkeypatch.setattr(runner, "REFILL_FRACTION", 4)
+             ["motor4.low_torque@4*0.3"], [], ["rshaft3.shaft_break@45"], ["motor1.no_torque@50"]] * 3
+    monkeypatch.setattr(hover_sim, "batch_size", 32)
     args = _rows(hover_sim, specs)
     final, saved = _pooled(hover_sim, *args)
-    monkeypatch.setattr(runner, "MIN_POOL", 4)
+    monkeypatch.setattr(runner, "MIN_POOL", 16)
     monkeypatch.setattr(runner, "POOL_SHRINK", 2)
-    assert hover_sim._tiers() == [8, 4]
+    assert hover_sim._tiers() == [32, 16]
     calls = []
     fly = hover_sim._fly_pool
     monkeypatch.setattr(hover_sim, "_fly_pool", lambda rows, pending, slots, drain, on_progress=None:
                         calls.append((slots, len(pending))) or fly(rows, pending, slots, drain, on_progress))
     drained, saved_d = _pooled(hover_sim, *args)
-    assert [c[0] for c in calls] == [8, 4]  # the rest moved to the 4-slot pool
+    assert [c[0] for c in calls] == [32, 16]  # the rest moved to the 16-slot pool
     for a, b in zip(jax.tree.leaves((final, saved)), jax.tree.leaves((drained, saved_d))):
         np.testing.assert_array_equal(a, b)
     assert np.asarray(final.t).min() < 40.0 < np.asarray(final.t).max()  # some crashed, some flew on
+
+
+def test_a_row_gives_the_same_bits_in_every_slot(hover_sim):
+    """A faulted row flown in each of a 16-slot pool's slots, beside copies of itself or beside
+    other rows, ends with the same bits (runner.LANES: the last slot of a 4-, 8- or 12-slot
+    program does not), which refills, resumes and the Ray backend rely on."""
+    row = ["rshaft3.shaft_break@45"]
+    others = [["motor1.no_torque@5"], [], ["motor3.low_torque@2*0.6"], ["rshaft2.shaft_break@8"]] * 4
+    assert hover_sim.batch_size == 16
+    same, _ = _pooled(hover_sim, *_rows(hover_sim, [row] * 16))
+    mixed, _ = _pooled(hover_sim, *_rows(hover_sim, others[:15] + [row]))  # the row in the last slot
+    for a, b in zip(jax.tree.leaves(same), jax.tree.leaves(mixed)):
+        a, b = np.asarray(a), np.asarray(b)
+        np.testing.assert_array_equal(a, np.broadcast_to(a[:1], a.shape))  # every slot alike
+        np.testing.assert_array_equal(b[-1], a[0])

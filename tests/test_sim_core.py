@@ -65,7 +65,7 @@ def test_lateral_gust_in_light_turbulence_is_rejected(hover_sim):
     from det.runner import JaxSimulator
     from det.wind import parse_wind
 
-    sim = JaxSimulator("quad_electric", "hover:60", batch_size=8, devices=1,
+    sim = JaxSimulator("quad_electric", "hover:60", batch_size=16, devices=1,
                        wind=parse_wind("gust=0,6,0@10+3;turbulence=0.5@7"))
     assert sim.cfg.turbulence and not hover_sim.cfg.turbulence  # calm air compiles no noise
     df = sim.nominal

@@ -18,7 +18,7 @@ SPEEDS = tuple(float(v * KT) for v in range(0, 155, 10))  # trim grid of the bes
 def sim():
     from det.runner import JaxSimulator
 
-    return JaxSimulator("quad_turboshaft", "hover:40", batch_size=8, devices=1)
+    return JaxSimulator("quad_turboshaft", "hover:40", batch_size=16, devices=1)
 
 
 def _fly_fine(sim, spec, seconds=30.0, every=2):
@@ -103,7 +103,7 @@ def test_ndarc_leg2_power_turbine_constant_gas_generator_follows_demand():
     """Paper Fig. 23 on the nominal NDARC leg (about 30 s of CPU)."""
     from det.runner import JaxSimulator
 
-    df = JaxSimulator("quad_turboshaft", "ndarc:leg2", batch_size=8, devices=1).nominal
+    df = JaxSimulator("quad_turboshaft", "ndarc:leg2", batch_size=16, devices=1).nominal
     assert df["phase"].iloc[-1] == "landed"
     for k in (1, 2):
         lp, hp = df[f"engine_np_{k}"], df[f"engine_ng_{k}"]
