@@ -28,13 +28,15 @@ from vehicles import build, describe, parameter_samples, registry
 CHUNK_STEPS = 20  # steps between save checks (1 s at dt 0.05 s)
 CALL_CHUNKS = 100  # chunks per compiled call
 RECORD_EVERY = CHUNK_STEPS  # record one sample per chunk: the samples are the saves' candidates
-LANES = 16  # a program's slots per device are a multiple of this: XLA's CPU code flies the last
+LANES = 16  # a pool's slots per device are a multiple of this: XLA's CPU code flies the last
 # slot of a 4-, 8- or 12-slot program with other last float bits than the others (the same faulted
 # row in every slot, 2026-12-18, AVX-512 and AVX2 alike), while at 16, 32, 48, 64, 128 and 256
 # slots every slot gives the same bits and the programs agree with each other; so a row's result
 # does not depend on the slot it is refilled into, nor on the pool it drains into or the Ray
 # actor that flies it
-RECORD_BUCKET = LANES  # recorded branches per device are flown in padded groups of this size
+RECORD_NARROW = 8  # up to 7 recorded branches a device fly in an 8-slot recording program, its
+# last slot padding: slots 0-6 give the pool's bits, and the set-up's nominal flight costs 3.3-3.6
+# s there against 5.0-5.6 s at 16 slots (2026-12-18); more fly in multiples of LANES
 RECORD_CALL = 300  # samples per compiled recording call
 REFILL_FRACTION = 16  # a call returns to have its slots refilled once 1/REFILL_FRACTION have ended
 # (the fine study's engine, programs compiled, one process, alternating: 4: 93.6 s in 66 calls,
@@ -334,27 +336,42 @@ class JaxSimulator:
     def _record(self, starts: list, faults: list, sampled=()):
         """(DataFrames, final states with leaves (n, ...), states at every chunk start with
         leaves (n, chunks + 1, ...)) of a few recorded branches; ``sampled``: their per-sample
-        params leaves (n, ...) (or none). Flown in padded groups of RECORD_BUCKET per device."""
+        params leaves (n, ...) (or none). Flown in a padded program at the slots _record_slots
+        gives them (padding: copies of the first start without faults)."""
         n = len(starts)
-        pad = (-n) % (RECORD_BUCKET * self.devices)
-        rows = tuple(np.concatenate([r, np.repeat(r[:1], pad, axis=0)]) for r in sampled)
-        st = jax.tree.map(lambda *a: np.stack(a), *(list(starts) + [starts[0]] * pad))
-        ft = stack(list(faults) + [fault_set([], self.cfg.n_fault_slots)] * pad)
-        st = self._prepare(st, np.zeros(n + pad), ft)
-        fn = self._recorder(n + pad, bool(rows))
+        slot, b = self._record_slots(n)
+        src = np.zeros(b, np.int64)
+        src[slot] = np.arange(n)
+        rows = tuple(np.asarray(r)[src] for r in sampled)
+        st = jax.tree.map(lambda *a: np.stack(a)[src], *starts)
+        lanes = np.full(b, n)  # the fault-free set for the padding
+        lanes[slot] = np.arange(n)
+        ft = jax.tree.map(lambda a: a[lanes], stack(list(faults) + [fault_set([], self.cfg.n_fault_slots)]))
+        st = self._prepare(st, np.zeros(b), ft)
+        fn = self._recorder(b, bool(rows))
         parts = [(jax.tree.map(lambda a: np.asarray(a)[:, None], st), None)]
         while len(parts) == 1 or not bool(np.all(np.asarray(st.done) | (np.asarray(st.t) >= self.horizon_s))):
             # host arrays in, as the first call had (committed device arrays would compile it again)
             st, rec = jax.tree.map(np.asarray, fn(st, ft, rows))
             parts.append(rec)
-        chunks = jax.tree.map(lambda *a: np.concatenate(a, axis=1)[:n], *[p[0] for p in parts])
-        outs = jax.tree.map(lambda *a: np.concatenate(a, axis=1), *[p[1] for p in parts[1:]])
+        chunks = jax.tree.map(lambda *a: np.concatenate(a, axis=1)[slot], *[p[0] for p in parts])
+        outs = jax.tree.map(lambda *a: np.concatenate(a, axis=1)[slot], *[p[1] for p in parts[1:]])
         dp = self.params.plant.drivetrain
         dc = self.cfg.drivetrain
         at = lambda tree, i, first=0: jax.tree.map(lambda a: a[i, first:], tree)  # noqa: E731
         frames = [frame(at(chunks, i, 1), at(outs, i), np.asarray(dp.gear_ratio), dc.rotor_nodes, dc.drive_nodes)
                   for i in range(n)]
-        return frames, jax.tree.map(lambda a: np.asarray(a)[:n], st), chunks
+        return frames, jax.tree.map(lambda a: np.asarray(a)[slot], st), chunks
+
+    def _record_slots(self, n: int) -> tuple[np.ndarray, int]:
+        """(slot of each of n recorded branches, the recording program's slots): up to
+        RECORD_NARROW - 1 a device in programs of RECORD_NARROW slots a device, never in their
+        last slot; more in programs of a multiple of LANES a device, every slot used."""
+        usable, width = RECORD_NARROW - 1, RECORD_NARROW
+        if n > usable * self.devices:
+            usable = width = -(-n // (LANES * self.devices)) * LANES
+        i = np.arange(n)
+        return (i // usable) * width + i % usable, width * self.devices
 
     def _recorder(self, b: int, rows: bool):
         """The compiled recording call for b rows (RECORD_CALL samples, one per chunk), given

@@ -43,13 +43,27 @@ def test_recorded_and_nominal_rows_save_what_the_pool_saves(hover_sim):
     # the chunk rule: two saves a chunk at most, none after the end (the start state stays)
     np.testing.assert_allclose(saved.t[0, :6], [0.0, 0.0, 2.0, 2.0, 3.0, 12.0], atol=1e-4)
     assert recorded.metrics["t_end"][2] < 30.0 and np.all(saved.t[2, 6:] == 0.0)
-    for got in (recorded, plain):
+    for got in (recorded, plain):  # the recording program's first 7 slots fly the pool's bits
         for a, b in zip(jax.tree.leaves(got.saved), jax.tree.leaves(saved)):
-            np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+            np.testing.assert_array_equal(a, b)
         for k in ("t_end", "max_attitude", "min_energy_reserve", "max_altitude_loss"):
-            np.testing.assert_allclose(got.metrics[k], np.asarray(getattr(final.metrics, k)), rtol=1e-5)
+            np.testing.assert_array_equal(got.metrics[k], np.asarray(getattr(final.metrics, k), np.float64))
     power = np.asarray(final.metrics.max_motor_power_ratio)
     assert power[1] > 1.1 * power[0]  # the motor fault acted: the other three carry its share
+
+
+def test_recorded_branches_never_fly_in_a_narrow_programs_last_slot(hover_sim, monkeypatch):
+    """Up to 7 a device in 8-slot recording programs (their last slot flies other bits:
+    runner.LANES), more in multiples of 16 a device, each branch in its own slot."""
+    for devices, n, width in ((1, 1, 8), (1, 7, 8), (1, 8, 16), (1, 17, 32), (2, 1, 16), (2, 14, 16), (2, 15, 32)):
+        monkeypatch.setattr(hover_sim, "devices", devices)
+        slot, b = hover_sim._record_slots(n)
+        assert b == width and len(set(slot.tolist())) == n and slot.max() < b
+        per_device = b // devices
+        if per_device == 8:
+            assert not np.any(slot % 8 == 7)
+        else:
+            assert per_device % 16 == 0
 
 
 def test_a_later_start_skips_the_saves_before_it(hover_sim):
