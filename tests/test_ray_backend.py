@@ -1,6 +1,7 @@
 """det.ray_backend on a local Ray cluster started here (ray.init(num_cpus=4), one per module):
-the same tables as the local backend, bit for bit (the JAX simulator on a 60 s hover, both
-backends flying 16-slot one-device programs: sim_jax/linalg.py says which shapes agree; `-m slow`); with
+the same tables as the local backend, bit for bit (the JAX simulator on a 60 s hover, the
+actors flying 16-slot one-device programs, the local run 32: sim_jax/linalg.py says which agree;
+`-m slow`); with
 the fake simulator (tests/fake_sim.py) in the actors: `det run --backend ray` gives the local
 tables, an actor process killed mid-flight changes nothing and its rows are counted once, and
 --resume works across backends."""
@@ -76,10 +77,11 @@ def _same_tables(a: Path, b: Path) -> None:
 
 
 @pytest.mark.slow  # 25-40 s (actors start, load the compiled programs, fly): past CI's budget
-def test_ray_gives_the_local_tables_bit_for_bit(tmp_path, cluster, hover_sim):
+def test_ray_gives_the_local_tables_bit_for_bit(tmp_path, cluster, hover_sim, monkeypatch):
     study, modes = _study(REAL_STUDY)
-    # the actors get the session's simulator (trimmed once, its programs in the cache)
+    # the actors get the session's simulator (trimmed once, its programs in the cache), 16 slots
     pool = RaySimulator(partial(prebuilt, hover_sim), slots=8, actors=2)
+    monkeypatch.setattr(hover_sim, "batch_size", 32)  # the local run flies another pool's program
     try:
         run_study(study, hover_sim, modes, tmp_path / "local", progress=NoProgress())
         run_study(study, pool, modes, tmp_path / "ray", progress=NoProgress())
