@@ -52,7 +52,7 @@ def bench(path: str, out: Path | None = None) -> dict:
                        wind=parse_wind(study.mission.wind),
                        hazard_channels=hazard_channels(select_modes(list(cat.modes), study.faults)))
     setup = time.perf_counter() - t
-    compile_s, kernel = time_program(sim, study.run.slots, CALL_CHUNKS)  # the pool's program
+    compile_s, kernel = time_program(sim, sim.batch_size, CALL_CHUNKS)  # the pool's program (its slots: runner.LANES)
     with tempfile.TemporaryDirectory() as tmp:
         folder = out / study.study.name if out else Path(tmp) / "run"
         run_study(study, sim, list(cat.modes), folder)  # progress lines on stderr
