@@ -102,6 +102,22 @@ def test_cutoff_moves_mass_to_pruned():
     assert kept + plan.pruned + plan.leaf == pytest.approx(1.0, abs=1e-15)
 
 
+def test_a_cutoff_above_every_child_prunes_the_whole_further_fault_probability():
+    """Where no child can pass (rate x window length below the cutoff: the planner does not
+    build the table), the pruned mass is 1 - exp(-H): the sum of every child's probability."""
+    modes = [mode(0, 1e-2), mode(1, 1e-4, phases=("cruise",))]
+    grid = mission_grid(PHASES, 4, {"cruise": 6}, 0.5)
+    full = plan_children(grid, modes, 1e-3, 0.0)
+    bound = max(m.rate_per_h / 3600.0 * (w.b - w.a) for m in modes for w in grid)
+    plan = plan_children(grid, modes, 1e-3, 1e-3 * bound * 1.01)
+    assert plan.children == () and plan.leaf == full.leaf
+    assert plan.pruned == pytest.approx(math.fsum(c.probability for c in full.children), rel=1e-13)
+    assert plan.pruned + plan.leaf == pytest.approx(1.0, abs=1e-15)
+    near = plan_children(grid, modes, 1e-3, 1e-3 * bound * 0.99)  # just under the bound: the table
+    assert near.children and near.pruned + near.leaf + math.fsum(c.probability for c in near.children) == (
+        pytest.approx(1.0, abs=1e-15))
+
+
 def test_same_inputs_same_plan():
     modes = [mode(i, 1e-3 * (i + 1)) for i in range(3)]
     grid = mission_grid(PHASES, 3, {"cruise": 4}, 0.3)
