@@ -57,6 +57,7 @@ from det.tree import (
     eligible_index,
     hazard,
     hazard_channels,
+    may_pass,
     mission_grid,
     phase_rates,
     plan_children,
@@ -246,7 +247,7 @@ def _save_times(ctx: _Ctx, node: Node, horizon: float) -> np.ndarray:
         return np.full(len(ws), horizon)
     bound = node.abs_probability * np.array([ctx.peak_rate[w.phase] * (w.b - w.a) for w in ws])
     cutoff = ctx.study.branching.probability_cutoff * ctx.weight
-    return np.where(bound * (1.0 + 1e-9) >= cutoff, on, horizon)  # margin: p's rounding
+    return np.where(may_pass(bound, cutoff), on, horizon)
 
 
 def _classify(nodes: list[Node], res: dict[str, np.ndarray], ctx: _Ctx):

@@ -340,13 +340,11 @@ class JaxSimulator:
         gives them (padding: copies of the first start without faults)."""
         n = len(starts)
         slot, b = self._record_slots(n)
-        src = np.zeros(b, np.int64)
+        src = np.full(b, n)  # each slot's row; n: the padding, the first start without faults
         src[slot] = np.arange(n)
-        rows = tuple(np.asarray(r)[src] for r in sampled)
-        st = jax.tree.map(lambda *a: np.stack(a)[src], *starts)
-        lanes = np.full(b, n)  # the fault-free set for the padding
-        lanes[slot] = np.arange(n)
-        ft = jax.tree.map(lambda a: a[lanes], stack(list(faults) + [fault_set([], self.cfg.n_fault_slots)]))
+        rows = tuple(np.concatenate([r, r[:1]])[src] for r in map(np.asarray, sampled))
+        st = jax.tree.map(lambda *a: np.stack(a)[src], *starts, starts[0])
+        ft = jax.tree.map(lambda a: a[src], stack([*faults, fault_set([], self.cfg.n_fault_slots)]))
         st = self._prepare(st, np.zeros(b), ft)
         fn = self._recorder(b, bool(rows))
         parts = [(jax.tree.map(lambda a: np.asarray(a)[:, None], st), None)]

@@ -134,6 +134,13 @@ def eligible(modes: list[FaultMode], path: tuple[FaultMode, ...]) -> list[FaultM
 BOUND_MARGIN = 1e-9  # relative slack on the rate x duration bound (its float rounding)
 
 
+def may_pass(bound, cutoff: float):
+    """Whether a child whose probability is at most ``bound`` (its parent's probability times
+    its mode's rate [1/s] times its window's length [s]: :func:`window_probability` is at most
+    rate x duration) can reach ``cutoff``, with BOUND_MARGIN for p's rounding. Arrays broadcast."""
+    return bound * (1.0 + BOUND_MARGIN) >= cutoff
+
+
 def window_probability(rate, total, h_a, duration) -> np.ndarray:
     """P(the first further fault is the mode of rate ``rate`` [1/s], in [a, a + duration) [s]):
 
@@ -222,10 +229,10 @@ def plan_children(
         return Plan((), 1.0, 0.0, tuple(windows), multipliers)
     hz = hazard(windows, modes, multipliers, channel, rates)
     dur = np.array([w.b - w.a for w in windows])
-    if parent_abs * float(np.max(hz.rate * dur[:, None])) * (1.0 + BOUND_MARGIN) < cutoff:
-        # no child can pass the cutoff (a child's p is at most its rate times its window's
-        # length), so every further fault is pruned: the windows' p summed, which telescopes to
-        # 1 - exp(-H) (not the (W, M) table and its sum: the fine study's planning 2.0 -> 1.0 s)
+    if not may_pass(parent_abs * float(np.max(hz.rate * dur[:, None])), cutoff):
+        # no child can pass the cutoff, so every further fault is pruned: the windows' p summed,
+        # which telescopes to 1 - exp(-H) (not the (W, M) table and its sum: the fine study's
+        # planning 2.0 -> 1.2 s)
         return Plan((), math.exp(-hz.h_end), -math.expm1(-hz.h_end), tuple(windows), multipliers)
     p = window_probability(hz.rate, hz.total[:, None], hz.h_start[:, None], dur[:, None])
     kept = (hz.rate > 0) & (parent_abs * p >= cutoff)  # p: (W, M) conditional on the parent
