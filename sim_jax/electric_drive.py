@@ -161,29 +161,40 @@ def _current_loop(p, s, target, dt):
     return ref, iq
 
 
+def _sum_sorted(x) -> jnp.ndarray:
+    """Sum over the first axis of x (K, n), its K rows sorted first by a compare-exchange
+    network (odd-even transposition, static K): a sum independent of the rows' order."""
+    rows = list(x)
+    for sweep in range(len(rows)):
+        for i in range(sweep % 2, len(rows) - 1, 2):
+            rows[i], rows[i + 1] = jnp.minimum(rows[i], rows[i + 1]), jnp.maximum(rows[i], rows[i + 1])
+    return sum(rows[1:], rows[0])
+
+
 def fault_torque(p: DriveParams, f: F.FaultSet, n: int, t) -> tuple[jnp.ndarray, jnp.ndarray]:
-    """(additive fault torque (n,) [N m], short_circuit_1 tripped (n,) bool) at time t [s]."""
+    """(additive fault torque (n,) [N m], short_circuit_1 tripped (n,) bool) at time t [s].
 
-    def on(effect):
-        return F.since_onset(f, Component.MOTOR, effect, n, t), F.magnitude(
-            f, Component.MOTOR, effect, n, t
-        )
-
+    Each of the K events is shaped once, by its own effect, and added onto its drive: one sine
+    and one exponential per event, where one per effect and drive cost a sixth of the vehicle's
+    step (bench/README.md, eighth pass). Two transients on one drive add, summed in sorted order
+    so that the events' order never changes the bits (the DET puts at most one event on a slot:
+    det.tree.eligible_index)."""
     two_pi = 2.0 * math.pi
-    tr, mr = on(Effect.TORQUE_RIPPLE)
-    _, mh = on(Effect.HIGH_TORQUE)
-    t1, m1 = on(Effect.SHORT_CIRCUIT_1)
-    t2, m2 = on(Effect.SHORT_CIRCUIT_2)
-    t3, m3 = on(Effect.SHORT_CIRCUIT_3)
-    tripped = t1 >= p.sc1_trip_time
-    extra = (
-        mr * jnp.sin(two_pi * p.ripple_freq * tr)
-        + mh
-        + m1 * jnp.exp(-jnp.maximum(t1, 0.0) / p.sc1_tau)
-        + jnp.where(m2 > 0.0, m2 * jnp.sin(two_pi * p.sc_freq * t2) - p.sc2_drag, 0.0)
-        + m3 * jnp.exp(-jnp.maximum(t3, 0.0) / p.sc3_decay) * jnp.sin(two_pi * p.sc_freq * t3)
-    )
-    return extra * p.eff.t_rated, tripped
+    e, m = f.effect, f.magnitude
+    tau = t - f.onset  # time since onset [s] (negative before it)
+    started = (f.component == Component.MOTOR) & (t >= f.onset)
+    acting = started & (t < f.onset + f.duration)
+    freq = jnp.where(e == Effect.TORQUE_RIPPLE, p.ripple_freq, p.sc_freq)
+    wave = jnp.sin(two_pi * freq * tau)
+    decay = jnp.exp(-jnp.maximum(tau, 0.0) / jnp.where(e == Effect.SHORT_CIRCUIT_1, p.sc1_tau, p.sc3_decay))
+    profile = jnp.select(
+        [e == Effect.TORQUE_RIPPLE, e == Effect.HIGH_TORQUE, e == Effect.SHORT_CIRCUIT_1,
+         e == Effect.SHORT_CIRCUIT_2, e == Effect.SHORT_CIRCUIT_3],
+        [m * wave, m, m * decay, m * wave - p.sc2_drag, m * decay * wave], 0.0)
+    on_slot = f.slot[:, None] == jnp.arange(n)[None, :]  # (K, n)
+    extra = _sum_sorted(jnp.where(on_slot & (acting & (m > 0.0))[:, None], profile[:, None], 0.0))
+    trips = started & (e == Effect.SHORT_CIRCUIT_1) & (tau >= p.sc1_trip_time)
+    return extra * p.eff.t_rated, jnp.any(on_slot & trips[:, None], axis=0)
 
 
 def _thermal(p, s, loss_em, loss_esc, f, n, t, dt):

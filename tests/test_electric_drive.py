@@ -263,6 +263,30 @@ def test_simultaneous_faults_combine_regardless_of_order():
     np.testing.assert_allclose(ref.torque[25, 0], want, rtol=1e-4)
 
 
+def test_transients_on_one_drive_add_in_any_order():
+    """Each event's torque profile is its own (its onset, its magnitude); on one drive they
+    add, and the bits do not depend on the events' order (fault_torque sums them sorted)."""
+    events = [
+        FaultEvent(Component.MOTOR, 0, Effect.TORQUE_RIPPLE, 0.1, 0.2),
+        FaultEvent(Component.MOTOR, 0, Effect.TORQUE_RIPPLE, 0.25, 0.1),
+        FaultEvent(Component.MOTOR, 0, Effect.HIGH_TORQUE, 0.3, 0.05),
+        FaultEvent(Component.MOTOR, 2, Effect.SHORT_CIRCUIT_3, 0.0, 0.5),
+    ]
+    ref = None
+    for perm in permutations(events):
+        extra, tripped = ed.fault_torque(P, faults(*perm), N, jnp.float32(0.43))
+        if ref is None:
+            ref = extra
+        np.testing.assert_array_equal(extra, ref)
+        assert not np.any(tripped)
+    ripple = lambda m, t0: m * math.sin(2 * math.pi * float(P.ripple_freq) * (0.43 - t0))  # noqa: E731
+    want = (ripple(0.2, 0.1) + ripple(0.1, 0.25) + 0.05) * T_RATED
+    np.testing.assert_allclose(ref[0], want, rtol=1e-5)
+    sc3 = 0.5 * math.exp(-0.43 / float(P.sc3_decay)) * math.sin(2 * math.pi * float(P.sc_freq) * 0.43) * T_RATED
+    np.testing.assert_allclose(ref[2], sc3, rtol=1e-5)
+    assert ref[1] == 0.0 and ref[3] == 0.0
+
+
 def test_vmap_over_branches_equals_one_by_one():
     sets = [
         F.fault_set([], 4),
