@@ -46,14 +46,20 @@ def _first(tree):
     return jax.tree.map(lambda a: jnp.moveaxis(a, -1, 0), tree)
 
 
+def _due(cfg: VehicleConfig, chunk: int, s: VehicleState, save_t, ptr):
+    """One branch before a chunk: (its next save's index in the window, whether that save time
+    falls inside the chunk). An ended branch saves nothing more (no child starts after its
+    end), whenever its call returns."""
+    n_save = save_t.shape[0]
+    idx = jnp.minimum(ptr, n_save - 1)
+    return idx, (ptr < n_save) & ~s.done & (save_t[idx] < s.t + chunk * cfg.dt - 0.25 * cfg.dt)
+
+
 def _save(cfg: VehicleConfig, chunk: int, s: VehicleState, save_t, saved, ptr):
     """One branch before a chunk: its state saved for the next save time falling inside the
     chunk, if any (called twice: up to two per chunk), so that a child restarted from it reaches
-    its fault onset within the chunk with nothing skipped. An ended branch saves nothing more
-    (no child starts after its end), whenever its call returns."""
-    n_save = save_t.shape[0]
-    idx = jnp.minimum(ptr, n_save - 1)
-    hit = (ptr < n_save) & ~s.done & (save_t[idx] < s.t + chunk * cfg.dt - 0.25 * cfg.dt)
+    its fault onset within the chunk with nothing skipped."""
+    idx, hit = _due(cfg, chunk, s, save_t, ptr)
     saved = jax.tree.map(lambda sv, a: sv.at[idx].set(jnp.where(hit, a, sv[idx])), saved, s)
     return saved, ptr + hit.astype(jnp.int32)
 
@@ -71,8 +77,14 @@ def _chunk(cfg: VehicleConfig, chunk: int, row_leaves, p: VehicleParams, s0: Veh
            save_t, saved, ptr, rows):
     """The batch (branch axis last) over one chunk of steps, its saves taken before it."""
     save = jax.vmap(partial(_save, cfg, chunk), in_axes=-1, out_axes=-1)
-    saved, ptr = save(s0, save_t, saved, ptr)
-    saved, ptr = save(s0, save_t, saved, ptr)
+    due = jax.vmap(lambda s, st, pt: _due(cfg, chunk, s, st, pt)[1], in_axes=-1)(s0, save_t, ptr)
+
+    def both(sv, pt):
+        return save(s0, save_t, *save(s0, save_t, sv, pt))
+
+    # a branch of the whole batch, not of each row: most chunks save nothing, and the saves'
+    # scatters into every state leaf cost ~5 % of a chunk's steps (bench/README.md, eighth pass)
+    saved, ptr = jax.lax.cond(jnp.any(due), both, lambda sv, pt: (sv, pt), saved, ptr)
     flown = batched_step(cfg, row_leaves)
     s, _ = jax.lax.scan(lambda s, _: (flown(p, s, f, rows)[0], None), s0, None, length=chunk)
     return s, saved, ptr
