@@ -279,7 +279,7 @@ def test_transients_on_one_drive_add_in_any_order():
             ref = extra
         np.testing.assert_array_equal(extra, ref)
         assert not np.any(tripped)
-    ripple = lambda m, t0: m * math.sin(2 * math.pi * float(P.ripple_freq) * (0.43 - t0))  # noqa: E731
+    ripple = lambda m, t0: m * math.sin(2 * math.pi * float(P.ripple_freq) * (0.43 - t0))
     want = (ripple(0.2, 0.1) + ripple(0.1, 0.25) + 0.05) * T_RATED
     np.testing.assert_allclose(ref[0], want, rtol=1e-5)
     sc3 = 0.5 * math.exp(-0.43 / float(P.sc3_decay)) * math.sin(2 * math.pi * float(P.sc_freq) * 0.43) * T_RATED
