@@ -32,17 +32,22 @@ def _batched(tree, b):
     return jax.tree.map(lambda a: np.broadcast_to(np.asarray(a), (b,) + np.shape(a)).copy(), tree)
 
 
-def time_program(sim: JaxSimulator, b: int, n_chunks: int) -> tuple[float, float]:
-    """(compile seconds, branch-steps per second) of the batched chunk program: the pool's own
-    (its save window), so that a study run after it in the same process finds it compiled."""
-    pk_s, pk_f = sim._packings()  # the pool's calls take packed states (sim_jax.packing)
+def pool_call_args(sim: JaxSimulator, b: int) -> tuple:
+    """The pool program's call arguments (after the params) for b nominal branches at the start,
+    packed as the pool sends them (sim_jax.packing), with no save due and no early return."""
+    pk_s, pk_f = sim._packings()
     s0 = packing.pack(pk_s, _batched(sim.initial_state(), b))
     f = packing.pack(pk_f, sim.empty_faults(b))
     save_t = np.full((b, SAVE_WINDOW), 1e9, np.float32)
     saved = tuple(np.repeat(m[:, None], SAVE_WINDOW, axis=1) for m in s0)
-    ptr = np.zeros(b, np.int32)
+    return s0, f, save_t, saved, np.zeros(b, np.int32), np.float32(1e9), np.int32(b + 1), ()
+
+
+def time_program(sim: JaxSimulator, b: int, n_chunks: int) -> tuple[float, float]:
+    """(compile seconds, branch-steps per second) of the batched chunk program: the pool's own
+    (its save window), so that a study run after it in the same process finds it compiled."""
     fn = sim._program(b, n_chunks)
-    args = (s0, f, save_t, saved, ptr, np.float32(1e9), np.int32(b + 1), ())  # never stops early
+    args = pool_call_args(sim, b)
     t = time.perf_counter()
     jax.block_until_ready(fn(*args))  # compiles, then one call
     t_compile = time.perf_counter() - t

@@ -38,20 +38,15 @@ def main() -> None:
         "device_count=2", f"device_count={args.devices}")
     import jax
     import numpy as np
-    from bench_sim import SAVE_WINDOW, _batched
+    from bench_sim import pool_call_args
 
     from det import runner
-    from sim_jax import packing, simulate
+    from sim_jax import simulate
 
     b = args.slots
     sim = runner.JaxSimulator("quad_electric", "ndarc", b, args.devices, dt=0.1)
     variants = runpy.run_path(str(args.variants))["VARIANTS"]
-    pk_s, pk_f = sim._packings()
-    s0 = packing.pack(pk_s, _batched(sim.initial_state(), b))
-    f = packing.pack(pk_f, sim.empty_faults(b))
-    saved = tuple(np.repeat(m[:, None], SAVE_WINDOW, axis=1) for m in s0)
-    call_args = (s0, f, np.full((b, SAVE_WINDOW), 1e9, np.float32), saved, np.zeros(b, np.int32),
-                 np.float32(1e9), np.int32(b + 1), ())
+    call_args = pool_call_args(sim, b)
     programs, outputs = {}, {}
     for name, patch in variants.items():
         patch()
