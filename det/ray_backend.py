@@ -81,10 +81,12 @@ class SimActor:
         self.draws_key: int | None = None  # parameter draws the simulator flies (parameter_samples)
 
     def facts(self) -> dict:
-        """What the driver serves without flying: mission times, phases, shapes, manifest."""
+        """What the driver serves without flying: mission times, phases, shapes, manifest, and
+        this incarnation of the actor."""
         sim = self.sim
         describe = getattr(sim, "describe", None)
         return {
+            "incarnation": self.incarnation,
             "mission_time_s": sim.mission_time_s,
             "horizon_s": sim.horizon_s,
             "dt_s": getattr(sim, "dt_s", None),
@@ -145,7 +147,8 @@ class RaySimulator:
         cls = remote(SimActor)
         per_actor = -(-slots // n)
         self.actors = [cls.remote(factory, per_actor, self._queue, cache_dir) for _ in range(n)]
-        facts = ray.get([a.facts.remote() for a in self.actors])[0]
+        every = ray.get([a.facts.remote() for a in self.actors])
+        facts = every[0]
         self.mission_time_s, self.horizon_s = facts["mission_time_s"], facts["horizon_s"]
         self._draws: tuple[int, dict] | None = None  # parameter samples flown (parameter_samples)
         self.dt_s, self._facts = facts["dt_s"], facts
@@ -155,7 +158,8 @@ class RaySimulator:
         self.wait_s = 0.0  # [s] time run() waited for the actors (bench/bench_ray.py)
         self.critical_s = 0.0  # [s] per call, the busiest actor's time, summed over the calls
         self.reflown = 0  # shares flown again after their actor was lost mid-flight
-        self.incarnations: list[set[str]] = [set() for _ in range(n)]  # >1: it was restarted
+        # each actor's incarnations seen, from its start on (>1: it was restarted)
+        self.incarnations: list[set[str]] = [{f["incarnation"]} for f in every]
 
     def close(self) -> None:
         """End the actors and the progress queue (their CPUs return to the cluster)."""
