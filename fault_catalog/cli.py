@@ -12,20 +12,18 @@ import argparse
 import json
 import sys
 from pathlib import Path
-
-import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
+from typing import TYPE_CHECKING
 
 from fault_catalog.atomic import atomic_write
 from fault_catalog.bdd import TreeBDD
-from fault_catalog.catalog import load_catalog
 from fault_catalog.cutsets import CutSet, Search, bounded_search, mcub, rare_event
 from fault_catalog.errors import InputError
 from fault_catalog.fta_csv import load_fta_csv
-from fault_catalog.importance import importance
 from fault_catalog.mef import load_mef
 from fault_catalog.tree import FaultTree
+
+if TYPE_CHECKING:  # the handlers import pandas, pyarrow and the catalog (JAX): `det --help` stays quick
+    import pandas as pd
 
 SHOWN_CUT_SETS = 20
 # det fta's cut-set search is bounded by default (the probability never is: the BDD is exact)
@@ -114,6 +112,10 @@ def run_catalog(args: argparse.Namespace) -> int:
         raise InputError(
             "--fta" if args.events else "--events", 0, "", "--fta and --events go together"
         )
+    import pandas as pd
+
+    from fault_catalog.catalog import load_catalog
+
     paths = tuple(p for p in (args.fta, args.events, args.house) if p) or None
     cat = load_catalog(args.fmeca, args.vehicle, paths)
     modes = pd.DataFrame(
@@ -192,6 +194,9 @@ def _load_tree(args: argparse.Namespace) -> FaultTree:
 
 
 def _write_parquet(out: Path, cut_sets: list[CutSet], imp: pd.DataFrame) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
     out.mkdir(parents=True, exist_ok=True)
     cs = pa.table(
         {
@@ -243,6 +248,8 @@ def _search_report(search: Search, counts: list[int], listed: int, args) -> dict
 def run_fta(args: argparse.Namespace) -> int:
     """``det fta``: exact top-event probability, minimal cut sets (bounded by default: order,
     time, count; the output says when the list is truncated), bounds and importance."""
+    from fault_catalog.importance import importance
+
     max_order = _bound(args.max_order, "--max-order", int)
     seconds = _bound(args.time_budget, "--time-budget", float)
     max_listed = _bound(args.max_cut_sets, "--max-cut-sets", int)
