@@ -187,7 +187,7 @@ def test_the_carry_integrates_the_motor_load_the_drives_report():
                        hazard_channels=[(C.MOTOR, i, linear) for i in range(4)])
     loss = FaultEvent(C.MOTOR, 0, E.NO_TORQUE, 20.0, 1.0, math.inf, 0.5)
     faults = [fault_set([], sim.cfg.n_fault_slots), fault_set([loss], sim.cfg.n_fault_slots)]
-    frames, finals = sim._record([sim.initial_state()] * 2, faults)
+    frames, finals, _ = sim._record([sim.initial_state()] * 2, faults)
     for df, e in zip(frames, np.asarray(finals.hazard)):
         t = df["t"].to_numpy()
         for i in range(4):
