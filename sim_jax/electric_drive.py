@@ -183,7 +183,6 @@ def fault_torque(p: DriveParams, f: F.FaultSet, n: int, t) -> tuple[jnp.ndarray,
     e, m = f.effect, f.magnitude
     tau = t - f.onset  # time since onset [s] (negative before it)
     started = (f.component == Component.MOTOR) & (t >= f.onset)
-    acting = started & (t < f.onset + f.duration)
     freq = jnp.where(e == Effect.TORQUE_RIPPLE, p.ripple_freq, p.sc_freq)
     wave = jnp.sin(two_pi * freq * tau)
     decay = jnp.exp(-jnp.maximum(tau, 0.0) / jnp.where(e == Effect.SHORT_CIRCUIT_1, p.sc1_tau, p.sc3_decay))
@@ -191,8 +190,9 @@ def fault_torque(p: DriveParams, f: F.FaultSet, n: int, t) -> tuple[jnp.ndarray,
         [e == Effect.TORQUE_RIPPLE, e == Effect.HIGH_TORQUE, e == Effect.SHORT_CIRCUIT_1,
          e == Effect.SHORT_CIRCUIT_2, e == Effect.SHORT_CIRCUIT_3],
         [m * wave, m, m * decay, m * wave - p.sc2_drag, m * decay * wave], 0.0)
-    on_slot = f.slot[:, None] == jnp.arange(n)[None, :]  # (K, n)
-    extra = _sum_sorted(jnp.where(on_slot & (acting & (m > 0.0))[:, None], profile[:, None], 0.0))
+    on_slot = F.on_slots(f, n)
+    acting = F.acting(f, Component.MOTOR, t) & (m > 0.0)
+    extra = _sum_sorted(jnp.where(on_slot & acting[:, None], profile[:, None], 0.0))
     trips = started & (e == Effect.SHORT_CIRCUIT_1) & (tau >= p.sc1_trip_time)
     return extra * p.eff.t_rated, jnp.any(on_slot & trips[:, None], axis=0)
 

@@ -170,44 +170,53 @@ def stack(sets: list[FaultSet]) -> FaultSet:
     return FaultSet(*(np.stack(f) for f in zip(*sets)))
 
 
+def acting(f: FaultSet, component: Component, t) -> jnp.ndarray:
+    """(K,) bool: is each event a fault of `component` acting at time t [s] (past its onset,
+    within its duration)?"""
+    return (f.component == component) & (t >= f.onset) & (t < f.onset + f.duration)
+
+
+def on_slots(f: FaultSet, n_slots: int) -> jnp.ndarray:
+    """(K, n_slots) bool: which slot each event is on."""
+    return f.slot[:, None] == jnp.arange(n_slots)[None, :]
+
+
 def active(f: FaultSet, component: Component, effect: Effect, n_slots: int, t) -> jnp.ndarray:
     """(n_slots,) bool: is `effect` acting on each slot of `component` at time t [s]?"""
-    on = (f.component == component) & (f.effect == effect) & (t >= f.onset) & (t < f.onset + f.duration)
-    return jnp.any(on[:, None] & (f.slot[:, None] == jnp.arange(n_slots)[None, :]), axis=0)
+    on = acting(f, component, t) & (f.effect == effect)
+    return jnp.any(on[:, None] & on_slots(f, n_slots), axis=0)
 
 
 def detected(f: FaultSet, component: Component, n_slots: int, t) -> jnp.ndarray:
     """(n_slots,) bool: has any fault of `component` been detected on each slot by time t?"""
     on = (f.component == component) & (t >= f.onset + f.latency)
-    return jnp.any(on[:, None] & (f.slot[:, None] == jnp.arange(n_slots)[None, :]), axis=0)
+    return jnp.any(on[:, None] & on_slots(f, n_slots), axis=0)
 
 
 def detected_effect(f: FaultSet, component: Component, effect: Effect, n_slots: int, t) -> jnp.ndarray:
     """(n_slots,) bool: has `effect` on each slot of `component` been detected by time t (and
     not yet ended)? Same signature as :func:`active`, seen through the monitor's latency."""
     on = (f.component == component) & (f.effect == effect) & (t >= f.onset + f.latency) & (t < f.onset + f.duration)
-    return jnp.any(on[:, None] & (f.slot[:, None] == jnp.arange(n_slots)[None, :]), axis=0)
+    return jnp.any(on[:, None] & on_slots(f, n_slots), axis=0)
 
 
 def since_onset(f: FaultSet, component: Component, effect: Effect, n_slots: int, t) -> jnp.ndarray:
     """(n_slots,) time since the earliest onset of `effect` on each slot [s]; -1 where none."""
     match = (f.component == component) & (f.effect == effect) & (t >= f.onset)
-    match = match[:, None] & (f.slot[:, None] == jnp.arange(n_slots)[None, :])
+    match = match[:, None] & on_slots(f, n_slots)
     dt = jnp.where(match, t - f.onset[:, None], -jnp.inf)
     return jnp.where(jnp.any(match, axis=0), jnp.max(dt, axis=0), -1.0)
 
 
 def scale(f: FaultSet, component: Component, effect: Effect, n_slots: int, t) -> jnp.ndarray:
     """(n_slots,) product of the magnitudes of `effect` acting now (1 where none)."""
-    on = (f.component == component) & (f.effect == effect) & (t >= f.onset) & (t < f.onset + f.duration)
-    m = on[:, None] & (f.slot[:, None] == jnp.arange(n_slots)[None, :])
+    m = (acting(f, component, t) & (f.effect == effect))[:, None] & on_slots(f, n_slots)
     return jnp.prod(jnp.where(m, f.magnitude[:, None], 1.0), axis=0)
 
 
 def magnitude(f: FaultSet, component: Component, effect: Effect, n_slots: int, t) -> jnp.ndarray:
     """(n_slots,) largest magnitude of `effect` acting now on each slot (0 where none)."""
-    on = (f.component == component) & (f.effect == effect) & (t >= f.onset) & (t < f.onset + f.duration)
-    m = on[:, None] & (f.slot[:, None] == jnp.arange(n_slots)[None, :])
+    m = (acting(f, component, t) & (f.effect == effect))[:, None] & on_slots(f, n_slots)
     return jnp.max(jnp.where(m, f.magnitude[:, None], 0.0), axis=0)
 
 
