@@ -13,26 +13,24 @@ def cmd_run(args) -> int:
     import dataclasses
     import time
 
-    from det.engine import run_study
+    from det.preflight import preflight
     from det.results import RunFolderError, check_free
-    from det.static_dynamic import write_static_dynamic
-    from det.study import StudyError, load_study, select_modes
-    from det.wind import parse_wind
-    from fault_catalog.catalog import load_catalog, load_default_catalog
+    from det.study import StudyError, load_study, usable_cpus
     from fault_catalog.errors import InputError
 
     try:
         study = load_study(args.study)
-        if args.devices:
+        if args.devices is not None:
+            if not 1 <= args.devices <= usable_cpus():
+                print(f"error: --devices {args.devices}: between 1 and this machine's {usable_cpus()} CPUs "
+                      "(a host device is a core)", file=sys.stderr)
+                return 2
             study = dataclasses.replace(study, run=dataclasses.replace(study.run, devices=args.devices))
-        f = study.faults
-        cat = (load_catalog(f.fmeca, study.vehicle.name, f.fta or None) if f.fmeca
-               else load_default_catalog(study.vehicle.name))
-        wind = parse_wind(study.mission.wind)
-        _check_parameters(study, wind)
-    except (StudyError, InputError, ValueError, KeyError) as err:
+        named = preflight(study)
+    except (StudyError, InputError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    cat = named.catalog
     out = Path(args.out or study.run.out_dir or Path("results") / study.study.name)
     try:
         check_free(out)
@@ -40,12 +38,15 @@ def cmd_run(args) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except OSError as err:
+        if args.out is None and study.run.out_dir is not None:  # the study's folder: say where it is named
+            print(f"error: {study.error('run.out_dir', f'cannot use {out}: {err.strerror or err}')}", file=sys.stderr)
+            return 2
         return _write_error(out, err)
     print(f"{study.study.name}: trimming {study.vehicle.name}, designing its controller and flying the "
           f"nominal {study.mission.name} mission", flush=True)
     t_setup = time.perf_counter()
     try:
-        sim = _simulator(args, study, cat, wind)
+        sim = _simulator(args, study, cat, named.wind)
     except ImportError as err:
         print(f"error: --backend ray needs Ray ({err}): pip install -e \".[ray]\"", file=sys.stderr)
         return 2
@@ -54,10 +55,39 @@ def cmd_run(args) -> int:
         return 2
     setup_s = time.perf_counter() - t_setup
     print(f"nominal flight: {sim.mission_time_s:.0f} s; {len(cat.modes)} fault modes (set-up {setup_s:.0f} s)", flush=True)
+    try:
+        work = _plan_work(study, sim, list(cat.modes))
+        return _fly(args, study, sim, cat, out, setup_s, work)
+    except StudyError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    finally:
+        getattr(sim, "close", lambda: None)()  # the Ray backend's actors
+
+
+def _plan_work(study, sim, modes):
+    """Print the planned work (det.workload) and its estimated wall time, and return it;
+    StudyError above the budget."""
+    from det import workload
+
+    work = workload.planned(study, sim, modes)
+    rate, source = workload.remembered_rate(study.vehicle.name, study.run.devices)
+    print(workload.estimate_line(work, rate, source), flush=True)
+    workload.check_budget(study, work, rate)
+    return work
+
+
+def _fly(args, study, sim, cat, out: Path, setup_s: float, work) -> int:
+    """The engine's run and the CLI's own files (report, command), after the set-up."""
+    from det import workload
+    from det.engine import run_study
+    from det.results import RunFolderError
+    from det.static_dynamic import write_static_dynamic
+    from det.study import select_modes
 
     def finish(out: Path) -> None:
         write_static_dynamic(out, cat, select_modes(list(cat.modes), study.faults))
-        _record_command(out, args, setup_s)
+        workload.remember_rate(_record_command(out, args, setup_s, work.manifest_entry()))
         if not args.no_report:
             from reports.build import build_report
 
@@ -65,25 +95,13 @@ def cmd_run(args) -> int:
 
     try:
         run_study(study, sim, list(cat.modes), out, resume=args.resume, then=finish)
-    except (StudyError, RunFolderError) as err:
+    except RunFolderError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except OSError as err:
         return _write_error(out, err)
-    finally:
-        getattr(sim, "close", lambda: None)()  # the Ray backend's actors
     print(f"results: {out}")
     return 0
-
-
-def _check_parameters(study, wind) -> None:
-    """Refuse sampled parameters the vehicle or the mission's wind lacks, before minutes of setup."""
-    from vehicles import parameter_samples, registry
-
-    bad = parameter_samples.unavailable(registry.spec(study.vehicle.name), study.uncertainty.parameters.names, wind)
-    if bad:
-        name, what = next(iter(bad.items()))
-        raise study.error(f"uncertainty.parameters.{name}", what)
 
 
 def _simulator(args, study, cat, wind):
@@ -122,10 +140,10 @@ def _write_error(out: Path, err: OSError) -> int:
     return 1
 
 
-def _record_command(out: Path, args, setup_s: float) -> None:
-    """Add the reproduction command and the simulator's set-up time (trim, controller design,
-    nominal flight, compile included; the engine's ``wall_time_s`` starts after it) to the
-    run's manifest.json (read by the report)."""
+def _record_command(out: Path, args, setup_s: float, planned: dict) -> dict:
+    """Add the reproduction command, the simulator's set-up time (trim, controller design,
+    nominal flight, compile included; the engine's ``wall_time_s`` starts after it) and the
+    planned work (det.workload) to the run's manifest.json (read by the report); returns it."""
     import json
     import shlex
 
@@ -139,7 +157,9 @@ def _record_command(out: Path, args, setup_s: float) -> None:
         parts += ["--actors", str(args.actors)] if args.actors else []
     manifest["command"] = shlex.join(parts + ["--out", str(out)])
     manifest["simulator_set_up_s"] = round(setup_s, 3)
+    manifest["planned"] = planned
     write_json(path, manifest)
+    return manifest
 
 
 def cmd_simulate(args) -> int:
@@ -237,7 +257,7 @@ def parser() -> argparse.ArgumentParser:
                         "default: a local one)")
     r.add_argument("--actors", type=int, metavar="N",
                    help="Ray actors (default: one per CPU of the cluster)")
-    r.add_argument("--devices", type=int)
+    r.add_argument("--devices", type=int, help="host devices (cores) to fly on; default: the study's [run] devices")
     r.add_argument("--resume", action="store_true")
     r.add_argument("--no-report", action="store_true")
     r.set_defaults(func=cmd_run)

@@ -103,7 +103,7 @@ class Node:
 
 
 @dataclass
-class _Ctx:
+class Context:
     """What every batch needs: the study, the simulator and the mission's window grid."""
 
     study: Study
@@ -161,7 +161,7 @@ class _Done:
     flown_s: list[float] = dataclasses.field(default_factory=list)  # per batch: flight time [s]
 
 
-def _context(study: Study, sim: Simulator, catalog_modes: list[FaultMode]) -> _Ctx:
+def context(study: Study, sim: Simulator, catalog_modes: list[FaultMode]) -> Context:
     b = study.branching
     phases = sim.phases()
     labels = {p.label for p in phases}
@@ -188,7 +188,7 @@ def _context(study: Study, sim: Simulator, catalog_modes: list[FaultMode]) -> _C
     if missing:
         raise ValueError(f"the simulator integrates no hazard channel for {len(missing)} hazard model(s) "
                          "of the catalog: build it with det.tree.hazard_channels(modes)")
-    return _Ctx(
+    return Context(
         study,
         sim,
         flown,
@@ -206,7 +206,7 @@ def _context(study: Study, sim: Simulator, catalog_modes: list[FaultMode]) -> _C
 
 
 def _simulate(
-    ctx: _Ctx, nodes: list[Node], start: list[np.ndarray], record: np.ndarray | None = None,
+    ctx: Context, nodes: list[Node], start: list[np.ndarray], record: np.ndarray | None = None,
     on_progress=None,
 ) -> RunResult:
     """Run ``nodes`` from start-state leaves (rows aligned with nodes): one simulator call."""
@@ -229,10 +229,10 @@ def _simulate(
     return ctx.sim.run(states, t0, faults, save, rec, **extra)
 
 
-def _save_times(ctx: _Ctx, node: Node, horizon: float) -> np.ndarray:
+def _save_times(ctx: Context, node: Node, horizon: float) -> np.ndarray:
     """Onsets [s] of ``node``'s windows, at which its flight saves its state for the children
     there to start from; ``horizon`` (never reached: nothing saved) at windows where no child
-    can pass the cutoff, which _plan would not keep. Exact: a child's probability given its
+    can pass the cutoff, which plan() would not keep. Exact: a child's probability given its
     parent is at most its mode's rate times the window's length (det.tree.window_probability),
     so a window whose largest rate gives less, with the parent's probability, has no child.
     With load-dependent hazards every window is saved at (the saves are also the knots of the
@@ -250,7 +250,7 @@ def _save_times(ctx: _Ctx, node: Node, horizon: float) -> np.ndarray:
     return np.where(may_pass(bound, cutoff), on, horizon)
 
 
-def _classify(nodes: list[Node], res: dict[str, np.ndarray], ctx: _Ctx):
+def _classify(nodes: list[Node], res: dict[str, np.ndarray], ctx: Context):
     c = classify(
         {n: res[n] for n, _, _ in METRICS},
         res["finite"],
@@ -263,7 +263,7 @@ def _classify(nodes: list[Node], res: dict[str, np.ndarray], ctx: _Ctx):
     return c
 
 
-def _plan(ctx: _Ctx, node: Node, outcome: int, t_end: float, hazard: np.ndarray) -> Plan | None:
+def plan(ctx: Context, node: Node, outcome: int, t_end: float, hazard: np.ndarray) -> Plan | None:
     """Children of a finished branch; None if it does not branch (absorbed, or at max depth).
     ``hazard``: flat (W x C) channel multipliers of its windows (:func:`_multipliers`)."""
     if node.depth >= ctx.study.branching.max_depth or (
@@ -286,7 +286,7 @@ def _plan(ctx: _Ctx, node: Node, outcome: int, t_end: float, hazard: np.ndarray)
     )
 
 
-def _eligible(ctx: _Ctx, path: tuple[FaultMode, ...]) -> tuple[list[FaultMode], np.ndarray, dict[str, np.ndarray]]:
+def _eligible(ctx: Context, path: tuple[FaultMode, ...]) -> tuple[list[FaultMode], np.ndarray, dict[str, np.ndarray]]:
     """The modes that can still happen after the faults on ``path`` (det.tree.eligible_index),
     their hazard channels (M,) and their per-phase rate rows (det.tree.phase_rates)."""
     keep = eligible_index(ctx.modes, path)
@@ -295,7 +295,7 @@ def _eligible(ctx: _Ctx, path: tuple[FaultMode, ...]) -> tuple[list[FaultMode], 
     return modes, channel, {ph: r[keep] for ph, r in ctx.rates.items()}
 
 
-def _child(node: Node, c: Child, branch_id: int, t_start: float | None = None) -> Node:
+def child_node(node: Node, c: Child, branch_id: int, t_start: float | None = None) -> Node:
     """The branch flying planned child ``c`` of ``node``."""
     return Node(
         branch_id,
@@ -311,7 +311,7 @@ def _child(node: Node, c: Child, branch_id: int, t_start: float | None = None) -
     )
 
 
-def _multipliers(ctx: _Ctx, nodes: list[Node], rr: RunResult) -> list[np.ndarray]:
+def _multipliers(ctx: Context, nodes: list[Node], rr: RunResult) -> list[np.ndarray]:
     """Per node: its windows' hazard channel multipliers from its flight, flat (W x C)."""
     if not ctx.channels:
         return [np.zeros(0)] * len(nodes)
@@ -322,7 +322,7 @@ def _multipliers(ctx: _Ctx, nodes: list[Node], rr: RunResult) -> list[np.ndarray
 
 
 def _batch(
-    ctx: _Ctx, store: results.RunStore, name: str, nodes: list[Node], start: list[np.ndarray],
+    ctx: Context, store: results.RunStore, name: str, nodes: list[Node], start: list[np.ndarray],
     on_progress=None,
 ):
     """Results of one batch (flown, or loaded from its committed part), its classification,
@@ -349,7 +349,7 @@ def _batch(
         res = results.result_arrays(table)
     cls = _classify(nodes, res, ctx)
     plans = [
-        _plan(ctx, nd, o, t, h)
+        plan(ctx, nd, o, t, h)
         for nd, o, t, h in zip(nodes, cls.outcome, res["t_end"], res["hazard_multiplier"])
     ]
     if not store.has(name):
@@ -369,7 +369,7 @@ _Flown = list[tuple[list[Node], list[Plan | None], list[np.ndarray]]]
 
 
 def _fly_group(
-    ctx: _Ctx,
+    ctx: Context,
     store: results.RunStore,
     name: str,
     nodes: list[Node],
@@ -412,7 +412,7 @@ def _fly_group(
 
 
 def _run_level(
-    ctx: _Ctx,
+    ctx: Context,
     store: results.RunStore,
     level: list[Node],
     start: list[np.ndarray],
@@ -432,7 +432,7 @@ def _run_level(
         for nd, p in zip(nodes, plans):
             n = len(p.children) if p else 0
             if n and nd.branch_id not in done.replaced:
-                nxt += [_child(nd, c, next_id + len(nxt) + j) for j, c in enumerate(p.children)]
+                nxt += [child_node(nd, c, next_id + len(nxt) + j) for j, c in enumerate(p.children)]
                 rows += range(first, first + n)
             first += n
         nxt_start.append([x[np.array(rows, dtype=np.int64)] for x in child_leaves])
@@ -453,7 +453,7 @@ def _class_mass(done: _Done, depth: int) -> np.ndarray:
 
 
 def _refine(
-    ctx: _Ctx, store: results.RunStore, depth: int, done: _Done, prog: Progress
+    ctx: Context, store: results.RunStore, depth: int, done: _Done, prog: Progress
 ) -> _Flown:
     """Bound of ``depth`` (kept in ``done.bound``) and, with ``refine``, its rounds of halves."""
     b, out, rnd = ctx.study.branching, [], 0
@@ -489,7 +489,7 @@ def _refine(
             out += _fly_group(ctx, store, f"d{depth}_r{rnd:02d}", halves, start, done, prog)
 
 
-def _halves(ctx: _Ctx, done: _Done, split: list[Node]) -> tuple[list[Node], list[np.ndarray]]:
+def _halves(ctx: Context, done: _Done, split: list[Node]) -> tuple[list[Node], list[np.ndarray]]:
     """Branches flying the two halves of each of ``split`` (which leave the tree), and their
     start-state leaves: the latest state of the parent's trajectory at or before the half's
     onset (the parent's own start, or the start of a branch of the same parent)."""
@@ -507,15 +507,15 @@ def _halves(ctx: _Ctx, done: _Done, split: list[Node]) -> tuple[list[Node], list
     for nd in split:
         parent = done.nodes[row[nd.parent_id]]
         if parent.branch_id not in hazards:
-            plan, (modes, channel, rates) = done.plans[row[parent.branch_id]], _eligible(ctx, parent.path)
-            hazards[parent.branch_id] = hazard(list(plan.windows), modes, plan.hazard, channel, rates)
+            parent_plan, (modes, channel, rates) = done.plans[row[parent.branch_id]], _eligible(ctx, parent.path)
+            hazards[parent.branch_id] = hazard(list(parent_plan.windows), modes, parent_plan.hazard, channel, rates)
         pts = points[parent.branch_id]
         for half in split_child(hazards[parent.branch_id], nd.child, f):
             if parent.abs_probability * half.probability < cutoff:
                 done.refine_pruned.append(parent.abs_probability * half.probability)
                 continue
             t0, source = pts[bisect.bisect_right(pts, (half.window.onset, math.inf)) - 1]
-            nodes.append(_child(parent, half, next_id + len(nodes), t0))
+            nodes.append(child_node(parent, half, next_id + len(nodes), t0))
             refs.append(done.start_at[source])
         done.replaced.add(nd.branch_id)
     return nodes, _gather(done, refs)
@@ -555,7 +555,7 @@ def run_study(
     """
     wall0 = time.perf_counter()
     out, text = Path(out_dir), dump_study(study)
-    ctx = _context(study, simulator, catalog_modes)
+    ctx = context(study, simulator, catalog_modes)
     with results.RunStore(out, _resume_key(study), resume) as store:
         _fly(ctx, store, progress or make_progress(), out, text, wall0)
         if then is not None:
@@ -564,7 +564,7 @@ def run_study(
 
 
 def _fly(
-    ctx: _Ctx, store: results.RunStore, prog: Progress, out: Path, text: str, wall0: float
+    ctx: Context, store: results.RunStore, prog: Progress, out: Path, text: str, wall0: float
 ) -> None:
     """The study's batches depth by depth, the recorded trajectories and the final tables."""
     study = ctx.study
@@ -615,7 +615,7 @@ def _kept(done: _Done) -> _Done:
     )
 
 
-def _roots(ctx: _Ctx) -> tuple[list[Node], list[np.ndarray]]:
+def _roots(ctx: Context) -> tuple[list[Node], list[np.ndarray]]:
     """Depth 0: the nominal flight, or one per parameter sample (weight 1/N each)."""
     phase = ctx.sim.phases()[0].label
     if ctx.draws is None:
@@ -631,7 +631,7 @@ def _concat(done: _Done) -> dict[str, np.ndarray]:
     return {k: np.concatenate([r[k] for r in done.res]) for k in done.res[0]}
 
 
-def _worst(ctx: _Ctx, done: _Done) -> list[int]:
+def _worst(ctx: Context, done: _Done) -> list[int]:
     """Rows of the nominal flight and of the ``record_worst`` worst branches of each class:
     largest exceedance of the deciding threshold, then most probable, then lowest id."""
     outcome, exceed = np.concatenate(done.outcome), np.concatenate(done.exceedance)
@@ -644,7 +644,7 @@ def _worst(ctx: _Ctx, done: _Done) -> list[int]:
     return chosen
 
 
-def _record(ctx: _Ctx, out: Path, done: _Done) -> None:
+def _record(ctx: Context, out: Path, done: _Done) -> None:
     """Rerun the chosen branches (all depths in one batch) with trajectories recorded."""
     chosen, bsz = _worst(ctx, done), ctx.study.run.batch_size
     for k in range(0, len(chosen), bsz):
@@ -655,7 +655,7 @@ def _record(ctx: _Ctx, out: Path, done: _Done) -> None:
             results.write_timeseries(out, nd.branch_id, series)
 
 
-def _branches(ctx: _Ctx, done: _Done, res: dict[str, np.ndarray], leaf: np.ndarray) -> pa.Table:
+def _branches(ctx: Context, done: _Done, res: dict[str, np.ndarray], leaf: np.ndarray) -> pa.Table:
     nodes = done.nodes
     parents = {nd.parent_id for nd in nodes}
     cols = {
@@ -699,7 +699,7 @@ def _events(done: _Done) -> pa.Table:
     return pa.Table.from_pylist(rows, schema=results.schema.EVENTS)
 
 
-def _modes(ctx: _Ctx) -> pa.Table:
+def _modes(ctx: Context) -> pa.Table:
     """The catalog modes the tree was flown for, each with the flown (merged) mode it is in."""
     rows = [
         {
@@ -769,7 +769,7 @@ def _leaves(done: _Done) -> tuple[np.ndarray, float, float]:
 
 
 def _manifest(
-    ctx: _Ctx, done: _Done, res: dict, leaf: np.ndarray, pruned: float, total: float
+    ctx: Context, done: _Done, res: dict, leaf: np.ndarray, pruned: float, total: float
 ) -> dict:
     sim, outcome = ctx.sim, np.concatenate(done.outcome)
     depths = np.array([nd.depth for nd in done.nodes])
@@ -814,7 +814,7 @@ def _manifest(
 
 
 def _write(
-    ctx: _Ctx, out: Path, text: str, done: _Done, resumed: bool, wall0: float, marks: dict[str, float]
+    ctx: Context, out: Path, text: str, done: _Done, resumed: bool, wall0: float, marks: dict[str, float]
 ) -> None:
     """Final tables from the finished branches; the manifest last (it marks the run complete),
     with the engine's wall time since ``wall0`` and the stages' durations (``marks``: their
@@ -835,8 +835,8 @@ def _write(
     manifest.update(_uncertainty(ctx, out))
     if ctx.draws is not None:
         pruned_by = np.zeros(len(next(iter(ctx.draws.values()))))
-        for nd, plan in zip(done.nodes, done.plans):
-            pruned_by[nd.sample] += nd.abs_probability * plan.pruned if plan else 0.0
+        for nd, branch_plan in zip(done.nodes, done.plans):
+            pruned_by[nd.sample] += nd.abs_probability * branch_plan.pruned if branch_plan else 0.0
         manifest.update(hdet.write_tables(out, ctx.study, ctx.draws, branches, pruned_by, ctx.sim.mission_time_s))
     results.write_json(
         out / "manifest.json",
@@ -845,7 +845,7 @@ def _write(
     )
 
 
-def _uncertainty(ctx: _Ctx, out: Path) -> dict:
+def _uncertainty(ctx: Context, out: Path) -> dict:
     """Rate-uncertainty tables of the finished tree when the study asks for samples; the
     manifest entries saying how many and how long they took."""
     n = ctx.study.uncertainty.rate_samples

@@ -11,6 +11,7 @@ import dataclasses
 import fnmatch
 import json
 import math
+import os
 import re
 import tomllib
 from collections.abc import Callable
@@ -81,6 +82,7 @@ class RunSpec:
     record_worst: int = 3  # trajectories kept of the N worst branches per class
     dt: float = 0.05  # vehicle integration step [s]
     slots: int = 256  # branches flown at once by the compiled program (a call's rows queue for them; bench/README.md)
+    max_branch_steps: int = 10_000_000_000  # planned work above which the study is refused (det.workload)
 
 
 @dataclass(frozen=True)
@@ -174,6 +176,40 @@ def _deg(lo: float, hi: float) -> Callable[[Any], float]:
     return lambda v: math.radians(_float(lo, hi, open_lo=True)(v))
 
 
+MIN_DT = 1e-3
+"""[s] The smallest vehicle step a study may ask for. The fastest dynamics the models integrate
+are the rotors' flapping lag, 16 / (gamma Omega) ~ 0.05 s (sim_jax.rotor), the drive faults'
+torque transients (decay 0.05 s, oscillations at 10 Hz or less: sim_jax.electric_drive) and the
+motor speed loops (a 2 % step rises in 0.08-0.18 s); the drives' current loops are discretised
+exactly at any step. RK4 resolves all of them at 10 ms: a smaller step only multiplies the cost
+(the two-leg mission at 1 ms is 3.7 million steps a branch)."""
+
+
+def _step(v) -> float:
+    dt = _float(0.0, 0.2, open_lo=True)(v)
+    if dt < MIN_DT:
+        raise ValueError(f"{dt:g} s is below {MIN_DT:g} s, the smallest step the models justify: their "
+                         "fastest dynamics (flapping lag, fault transients, speed loops) take 0.05 s or "
+                         "more, so a smaller step only multiplies the cost (docs/study_format.md)")
+    return dt
+
+
+def usable_cpus() -> int:
+    """CPUs this process may run on (its affinity mask, as a container or taskset sets it)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # no affinity masks on this platform
+        return os.cpu_count() or 1
+
+
+def _devices(v) -> int:
+    n = _int(1)(v)
+    if n > usable_cpus():
+        raise ValueError(f"{n} devices, but this machine has {usable_cpus()} CPUs: a host device is a "
+                         f"core (DESIGN.md 10), so at most {usable_cpus()}")
+    return n
+
+
 _MISSION = r"ndarc|ndarc:leg2|hover:[0-9]+(\.[0-9]+)?"
 _NAME = r"[A-Za-z0-9_.-]+"
 
@@ -225,10 +261,11 @@ _KEYS: dict[str, dict[str, tuple[str, Any]]] = {
     "run": {
         "out_dir": ("out_dir", "path"),
         "batch_size": ("batch_size", _int(1, 1 << 20)),
-        "devices": ("devices", _int(1, 1024)),
+        "devices": ("devices", _devices),
         "record_worst": ("record_worst", _int(0, 1000)),
-        "dt": ("dt", _float(0.0, 0.2, open_lo=True)),
+        "dt": ("dt", _step),
         "slots": ("slots", _int(8, 1 << 16)),
+        "max_branch_steps": ("max_branch_steps", _int(1)),
     },
     "uncertainty": {
         "rate_samples": ("rate_samples", _int(0, 1_000_000)),
@@ -352,8 +389,10 @@ def _check(study: Study, text: str) -> Study:
         study = dataclasses.replace(study, faults=dataclasses.replace(f, catalog=None))
     for key, paths in (("faults.fmeca", [f.fmeca] if f.fmeca else []), ("faults.fta", f.fta)):
         for q in paths:
-            if not q.is_file():
-                raise err(key, f"file not found: {q}")
+            try:  # opened and decoded as its reader will: a bad file stops here, not after set-up
+                read_text(q)
+            except InputError as e:
+                raise err(key, f"{q}{f':{e.line}' if e.line else ''}: {e.message}") from None
     u = study.uncertainty
     if u.parameters.samples and u.parameters.seed is None:
         ps = dataclasses.replace(u.parameters, seed=study.study.seed)

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
-import jax.numpy as jnp
 import numpy as np
+
+if TYPE_CHECKING:
+    import jax.numpy as jnp
 
 
 class Kind(IntEnum):
@@ -92,7 +94,9 @@ def leg_segments(p: MissionProfile, x0: float) -> list[Segment]:
     ]
 
 
-def compile_mission(segments: list[Segment], vertiports: list[float], dtype=jnp.float32) -> MissionArrays:
+def compile_mission(segments: list[Segment], vertiports: list[float], dtype=np.float32) -> MissionArrays:
+    import jax.numpy as jnp  # here, not above: the study checks read phase_labels() before JAX starts
+
     segs = segments + [Segment(Kind.DONE, "landed")]
 
     def col(attr, dt=dtype):
@@ -121,3 +125,32 @@ def ndarc(p: MissionProfile, legs: int = 2) -> tuple[list[Segment], list[float]]
 def hover(p: MissionProfile, seconds: float) -> tuple[list[Segment], list[float]]:
     """Hover out of ground effect for `seconds`, starting trimmed at the hover height."""
     return [Segment(Kind.HOVER, "hover", h=p.hover_height, duration=seconds)], [0.0]
+
+
+MISSIONS = "ndarc, ndarc:leg2, hover:SECONDS"
+
+
+def mission_segments(name: str, p: MissionProfile) -> tuple[list[Segment], list[float]]:
+    """Segments and vertiports of mission ``name``: ``ndarc`` (both legs), ``ndarc:leg2`` (one
+    leg) or ``hover:SECONDS``; ValueError for any other name."""
+    if name == "ndarc":
+        return ndarc(p, legs=2)
+    if name == "ndarc:leg2":
+        return ndarc(p, legs=1)
+    if name.startswith("hover:"):
+        try:
+            seconds = float(name.split(":", 1)[1])
+        except ValueError:
+            raise ValueError(f"mission {name!r}: hover:SECONDS needs a number of seconds") from None
+        if not seconds > 0:
+            raise ValueError(f"mission {name!r}: hover time must be positive")
+        return hover(p, seconds)
+    raise ValueError(f"unknown mission {name!r}: one of {MISSIONS}")
+
+
+def phase_labels(name: str) -> tuple[str, ...]:
+    """The phases the nominal flight of mission ``name`` passes through, each once, in order:
+    the labels of Simulator.phases(), known without flying (the study checks use them). They are
+    the segments' labels, which no number of the profile changes."""
+    segs, _ = mission_segments(name, MissionProfile(*[1.0] * 9))
+    return tuple(dict.fromkeys(s.phase for s in segs))

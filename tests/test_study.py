@@ -91,7 +91,7 @@ MALFORMED = [  # (text, key, line, words in the message)
         6,
         "ndarc | ndarc:leg2 | hover:SECONDS",
     ),
-    (HEAD + '[faults]\nfmeca = "missing.csv"\n', "faults.fmeca", 8, "file not found"),
+    (HEAD + '[faults]\nfmeca = "missing.csv"\n', "faults.fmeca", 8, "No such file or directory"),
     (HEAD + '[faults]\ncatalog = "big"\n', "faults.catalog", 8, "default"),
     (
         HEAD + "[outcomes]\nrotor_speed_floor = 0.95\n",

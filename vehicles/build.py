@@ -284,20 +284,7 @@ def mission_arrays(s: VehicleSpec, name: str) -> mission.MissionArrays:
         cruise_height=s.cruise_height, vertical_rate=s.vertical_rate, climb_rate=s.climb_rate,
         descent_rate=s.descent_rate, climb_speed=s.climb_speed, cruise_speed=s.cruise_speed,
     )
-    if name == "ndarc":
-        segs, ports = mission.ndarc(prof, legs=2)
-    elif name == "ndarc:leg2":
-        segs, ports = mission.ndarc(prof, legs=1)
-    elif name.startswith("hover:"):
-        try:
-            seconds = float(name.split(":", 1)[1])
-        except ValueError:
-            raise ValueError(f"mission {name!r}: hover:SECONDS needs a number of seconds") from None
-        if seconds <= 0:
-            raise ValueError(f"mission {name!r}: hover time must be positive")
-        segs, ports = mission.hover(prof, seconds)
-    else:
-        raise ValueError(f"unknown mission {name!r}: one of ndarc, ndarc:leg2, hover:SECONDS")
+    segs, ports = mission.mission_segments(name, prof)
     return mission.compile_mission(segs, ports)
 
 

@@ -1,0 +1,84 @@
+"""A study checked against what it names, before the set-up (trim, controller design and the
+nominal flight take 10-30 s): the vehicle, the mission and its phases, the wind, the catalog and
+its selection, the fault slots and the sampled parameters. A typo then costs a second.
+
+Cheapest first: the vehicle, mission and phase names need no JAX (vehicles.registry.NAMES,
+sim_jax.mission.phase_labels), so the commonest mistakes are refused in a few tenths of a second;
+the wind and the catalog import the models. Every refusal is a StudyError naming the study
+file, the line and the key (what a catalog's own rows get wrong stays an InputError naming the
+CSV file, its line and column).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from det.study import Study, select_modes
+from det.wind import parse_wind, wind_fields
+from sim_jax.mission import phase_labels
+from vehicles import registry
+
+if TYPE_CHECKING:
+    from fault_catalog.catalog import Catalog
+    from sim_jax.atmosphere import WindParams
+
+
+@dataclass(frozen=True)
+class Named:
+    """What a checked study names, loaded: its fault catalog and its wind."""
+
+    catalog: Catalog
+    wind: WindParams
+
+
+def check_names(study: Study) -> tuple[str, ...]:
+    """The checks that need no JAX: vehicle, mission, phase and wind names. Returns the mission's
+    phases."""
+    why = registry.unknown(study.vehicle.name)
+    if why is not None:
+        raise study.error("vehicle.name", why)
+    try:
+        phases = phase_labels(study.mission.name)
+    except ValueError as e:
+        raise study.error("mission.name", str(e)) from None
+    for name in study.branching.phase_intervals:
+        if name not in phases:
+            raise study.error(f"branching.phase_intervals.{name}",
+                              f"no phase {name!r} in mission {study.mission.name} (phases: {', '.join(phases)})")
+    try:
+        wind_fields(study.mission.wind)
+    except ValueError as e:
+        raise study.error("mission.wind", str(e)) from None
+    return phases
+
+
+def preflight(study: Study) -> Named:
+    """Every check that needs only the study, its mission and its catalog (module docstring);
+    returns the catalog and wind it names, loaded."""
+    check_names(study)
+    from fault_catalog.catalog import load_catalog, load_default_catalog  # these import JAX (about a
+    from sim_jax.vehicle import VehicleConfig  # second): after the checks above
+
+    f = study.faults
+    catalog = (load_catalog(f.fmeca, study.vehicle.name, f.fta or None) if f.fmeca
+               else load_default_catalog(study.vehicle.name))
+    if catalog.modes and not select_modes(list(catalog.modes), f):
+        key = "faults.include" if f.include else "faults.exclude"
+        raise study.error(key, f"include/exclude leave no fault mode of the catalog's {len(catalog.modes)}")
+    slots = VehicleConfig.n_fault_slots
+    if study.branching.max_depth > slots:
+        raise study.error("branching.max_depth",
+                          f"the simulator carries {slots} fault events per branch, fewer than {study.branching.max_depth}")
+    wind = parse_wind(study.mission.wind)
+    _check_parameters(study, wind)
+    return Named(catalog, wind)
+
+
+def _check_parameters(study: Study, wind) -> None:
+    """Refuse sampled parameters the vehicle or the mission's wind lacks."""
+    from vehicles import parameter_samples
+
+    bad = parameter_samples.unavailable(registry.spec(study.vehicle.name), study.uncertainty.parameters.names, wind)
+    if bad:
+        name, what = next(iter(bad.items()))
+        raise study.error(f"uncertainty.parameters.{name}", what)
