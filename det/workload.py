@@ -31,6 +31,7 @@ from det.outcomes import Outcome
 from det.results import write_json
 from det.simulator import Simulator
 from det.study import Study
+from det.tree import may_pass
 from fault_catalog.modes import FaultMode
 
 REFERENCE_RATE = 7.4e5
@@ -75,9 +76,13 @@ def planned(study: Study, sim: Simulator, catalog_modes: list[FaultMode]) -> Wor
     level = [engine.Node(0, -1, (), (), "", 1.0, ctx.weight)]
     counts: list[int] = []
     seconds = 0.0
+    cutoff = study.branching.probability_cutoff * ctx.weight
+    widest = max((ctx.peak_rate[w.phase] * (w.b - w.a) for w in ctx.grid), default=0.0)
     while level:
         nxt = []
         for nd in level:
+            if nd.depth and not may_pass(nd.abs_probability * widest, cutoff):
+                continue  # no child of it can reach the cutoff (det.tree.may_pass): nothing to plan
             ones = [1.0] * (len(ctx.windows(nd)) * len(ctx.channels))
             p = engine.plan(ctx, nd, Outcome.MINOR if nd.depth else Outcome.NONE, end, ones)
             nxt += [engine.child_node(nd, c, 0) for c in (p.children if p else ())]
