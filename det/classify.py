@@ -8,11 +8,13 @@ docs/study_format.md):
 - sim_error: ``RunResult.finite`` is False or any metric is NaN.
 - catastrophic: min_rotor_speed_ratio < 0.80 (controllable floor), max_attitude > 60 deg or
   max_rate > 200 deg/s (loss of control; the simulator stops a branch past 90 deg or 200 deg/s,
-  sim_jax.vehicle), touchdown_speed > 3.0 m/s (crash), or not landed by the horizon after losing more than
-  30 m (uncontrolled descent / ground impact).
+  sim_jax.vehicle), touchdown_speed > 3.0 m/s (crash), touchdown_ground_speed > 10 m/s (a
+  run-on landing that leaves the pad), or not landed by the horizon after losing more than 30 m
+  (uncontrolled descent / ground impact).
 - critical: mitigation land_now (emergency landing off-plan), not landed by the horizon,
   max_attitude > 20 deg, max_altitude_loss > 30 m, min_rotor_speed_ratio < 0.90,
-  touchdown_speed > 2.0 m/s (landing-gear limit).
+  touchdown_speed > 2.0 m/s (landing-gear limit), touchdown_ground_speed > 5 m/s (an unplanned
+  run-on landing on a pad sized for vertical ones).
 - major: mitigation divert, min_energy_reserve < 0.10, time_above_irp > 0 s,
   max_motor_temp > 423.15 K (warning), dest_distance > 100 m.
 - minor: anything else (the no-fault leaf is ``none`` and never goes through these rules).
@@ -38,6 +40,16 @@ class Thresholds:
     crash_attitude: float = math.radians(60.0)  # [rad] above: loss of control
     crash_rate: float = math.radians(200.0)  # [rad/s] body rate above: loss of control (tumbling)
     crash_touchdown_speed: float = 3.0  # [m/s] above: crash
+    # Ground speed at touchdown. A run-on landing is flown at or just above effective
+    # translational lift (16-24 kt) onto a runway-like surface (FAA-H-8083-21B, Helicopter Flying
+    # Handbook, ch. 10 "Running/Roll-On Landing"; AOPA, McAdams 2012: 20-40 kt on prepared
+    # surfaces, where a skid catching an edge still rolled a Schweizer 269C over). A vertiport's
+    # FATO is sized for vertical landings: 1.5 D (EASA PTS-VPT-DSN, 2022), D ~ 20 m for the
+    # six-passenger quadrotor. Sliding on skids (friction ~0.3, estimate) stops in v^2 / (0.6 g).
+    crash_touchdown_ground_speed: float = 10.0  # [m/s] above: crash. Estimate: a 17 m slide, past
+    # the 15 m from the FATO's centre to its edge, at about ETL speed (19 kt)
+    gear_touchdown_ground_speed: float = 5.0  # [m/s] above: critical. Estimate: 10 kt, a 4 m slide
+    # on the pad; more is a run-on landing the pad and the gear are not meant for
     impact_altitude_loss: float = 30.0  # [m] not landed and lost more: ground impact
     critical_attitude: float = math.radians(20.0)  # [rad] above: critical excursion
     critical_altitude_loss: float = 30.0  # [m] above: critical excursion
@@ -74,6 +86,7 @@ def _rules(th: Thresholds):
         ),
         (Outcome.CATASTROPHIC, "max_rate", ">", th.crash_rate, f"{deg(th.crash_rate):g} deg/s"),
         (Outcome.CATASTROPHIC, "touchdown_speed", ">", th.crash_touchdown_speed, None),
+        (Outcome.CATASTROPHIC, "touchdown_ground_speed", ">", th.crash_touchdown_ground_speed, None),
         (Outcome.CATASTROPHIC, "airborne_altitude_loss", ">", th.impact_altitude_loss, None),
         (Outcome.CRITICAL, "mitigation", "==", 2, "land_now"),
         (Outcome.CRITICAL, "not_landed", "==", 1, "not landed by the horizon"),
@@ -87,6 +100,7 @@ def _rules(th: Thresholds):
         (Outcome.CRITICAL, "max_altitude_loss", ">", th.critical_altitude_loss, None),
         (Outcome.CRITICAL, "min_rotor_speed_ratio", "<", th.critical_rotor_speed_ratio, None),
         (Outcome.CRITICAL, "touchdown_speed", ">", th.gear_touchdown_speed, None),
+        (Outcome.CRITICAL, "touchdown_ground_speed", ">", th.gear_touchdown_ground_speed, None),
         (Outcome.MAJOR, "mitigation", "==", 1, "divert"),
         (Outcome.MAJOR, "min_energy_reserve", "<", th.reserve_min, None),
         (Outcome.MAJOR, "time_above_irp", ">", th.irp_time_max, None),

@@ -22,6 +22,7 @@ METRICS: tuple[tuple[str, str, str], ...] = (
     ("max_altitude_loss", "m", "largest drop below the altitude at the first fault, while airborne"),
     ("max_path_deviation", "m", "largest lateral (cross-track) deviation from the planned path"),
     ("touchdown_speed", "m/s", "vertical speed at ground contact (0 if still airborne)"),
+    ("touchdown_ground_speed", "m/s", "horizontal ground speed at ground contact (0 if still airborne)"),
     ("min_energy_reserve", "-", "lowest battery state of charge (or fuel fraction)"),
     ("max_motor_power_ratio", "-", "highest motor shaft power over its MCP"),
     ("time_above_irp", "s", "time any motor spent above IRP"),

@@ -253,6 +253,8 @@ _KEYS: dict[str, dict[str, tuple[str, Any]]] = {
         "critical_altitude_loss": ("critical_altitude_loss", _float(0.0, 1e5)),
         "critical_rotor_speed_ratio": ("critical_rotor_speed_ratio", _float(0.0, 1.5)),
         "gear_touchdown_speed": ("gear_touchdown_speed", _float(0.0, 100.0, open_lo=True)),
+        "crash_touchdown_ground_speed": ("crash_touchdown_ground_speed", _float(0.0, 200.0, open_lo=True)),
+        "gear_touchdown_ground_speed": ("gear_touchdown_ground_speed", _float(0.0, 200.0, open_lo=True)),
         "reserve_min": ("reserve_min", _float(0.0, 1.0)),
         "irp_time_max": ("irp_time_max", _float(0.0, 1e6)),
         "motor_temp_warning": ("motor_temp_warning", _float(0.0, 1e4, open_lo=True)),
@@ -404,6 +406,8 @@ def _check(study: Study, text: str) -> Study:
         raise err("outcomes.critical_attitude_deg", "must not exceed crash_attitude_deg")
     if th.gear_touchdown_speed > th.crash_touchdown_speed:
         raise err("outcomes.gear_touchdown_speed", "must not exceed crash_touchdown_speed")
+    if th.gear_touchdown_ground_speed > th.crash_touchdown_ground_speed:
+        raise err("outcomes.gear_touchdown_ground_speed", "must not exceed crash_touchdown_ground_speed")
     return study
 
 

@@ -113,6 +113,14 @@ def _low_speed_rate(gp: GuidanceParams, rate, vx):
     return gp.emergency_rate + (rate - gp.emergency_rate) * w
 
 
+def _stop_first(gp: GuidanceParams, h, vx):
+    """Sink rate [m/s] of a land-now that reaches the ground no sooner than it stops: the height
+    (at least 1 m) over the time the speed reference takes to reach 0 at `accel`. A land-now
+    begun in forward flight low down (the descent) otherwise touched down at 25 m/s ground
+    speed; once slow, the land-now's own rates take over."""
+    return jnp.maximum(h, 1.0) * gp.accel / jnp.maximum(jnp.abs(vx), 1e-3)
+
+
 def _divert(gp: GuidanceParams, gs: GuidanceState, x, h, vx):
     m = gp.mission
     speed = jnp.max(m.speed)
@@ -144,7 +152,7 @@ def guidance_step(gp: GuidanceParams, gs: GuidanceState, x, h, vx, climb, t, dt,
 
     vx_n, climb_n, seg_done, phase_n = _nominal(gp, gs, x, h, vx, climb, t, contact)
     vx_d, climb_d = _divert(gp, gs, x, h, vx)
-    land_rate = jnp.where(h > 10.0, gp.emergency_rate, gp.touchdown_rate)
+    land_rate = jnp.minimum(jnp.where(h > 10.0, gp.emergency_rate, gp.touchdown_rate), _stop_first(gp, h, vx))
     vx_t = jnp.select([mode == DIVERT, mode == LAND_NOW], [vx_d, 0.0], vx_n)
     climb_t = jnp.select([mode == DIVERT, mode == LAND_NOW], [climb_d, -land_rate], climb_n)
     phase = jnp.select(

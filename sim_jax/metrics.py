@@ -15,6 +15,7 @@ class Metrics(NamedTuple):
     max_altitude_loss: jnp.ndarray  # () [m] below the commanded altitude profile
     max_path_deviation: jnp.ndarray  # () [m] cross-track
     touchdown_speed: jnp.ndarray  # () [m/s] largest descent speed at a ground contact
+    touchdown_ground_speed: jnp.ndarray  # () [m/s] largest horizontal ground speed at a ground contact
     min_energy_reserve: jnp.ndarray  # () [-] state of charge (or fuel fraction)
     max_motor_power_ratio: jnp.ndarray  # () [-] shaft power over MCP
     time_above_irp: jnp.ndarray  # () [s]
@@ -26,7 +27,7 @@ class Metrics(NamedTuple):
 
 def fresh_metrics(dtype=jnp.float32) -> Metrics:
     z = jnp.zeros((), dtype)
-    return Metrics(z + jnp.inf, z, z, z, z, z, z, z + 1.0, z, z, z, z, z, z)
+    return Metrics(z + jnp.inf, z, z, z, z, z, z, z, z + 1.0, z, z, z, z, z, z)
 
 
 class Sample(NamedTuple):
@@ -38,6 +39,7 @@ class Sample(NamedTuple):
     altitude_error: jnp.ndarray  # () commanded minus actual altitude [m]
     path_deviation: jnp.ndarray  # ()
     contact_speed: jnp.ndarray  # () descent speed if in ground contact this step, else 0
+    contact_ground_speed: jnp.ndarray  # () horizontal ground speed if in ground contact this step, else 0
     energy_reserve: jnp.ndarray  # ()
     motor_power_ratio: jnp.ndarray  # (n_drives,)
     above_irp: jnp.ndarray  # () bool
@@ -56,6 +58,7 @@ def update(m: Metrics, s: Sample, dt) -> Metrics:
         jnp.maximum(m.max_altitude_loss, s.altitude_error),
         jnp.maximum(m.max_path_deviation, s.path_deviation),
         jnp.maximum(m.touchdown_speed, s.contact_speed),
+        jnp.maximum(m.touchdown_ground_speed, s.contact_ground_speed),
         jnp.minimum(m.min_energy_reserve, s.energy_reserve),
         jnp.maximum(m.max_motor_power_ratio, jnp.max(s.motor_power_ratio)),
         m.time_above_irp + jnp.where(s.above_irp, dt, 0.0),

@@ -275,6 +275,7 @@ def step(cfg: VehicleConfig, p: VehicleParams, s: VehicleState, f: FaultSet):
         altitude_error=jnp.where(h > 1.0, s.alt_cmd - h, 0.0),
         path_deviation=jnp.abs(mech.body.pos[1]),
         contact_speed=jnp.where(contact, v_ned[2], 0.0),
+        contact_ground_speed=jnp.where(contact, jnp.sqrt(v_ned[0] ** 2 + v_ned[1] ** 2), 0.0),
         energy_reserve=dout.energy_reserve,
         motor_power_ratio=dout.p_shaft / p_mcp,
         above_irp=jnp.any(dout.p_shaft > p_max * (1.0 + 1e-3)),

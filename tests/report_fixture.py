@@ -227,6 +227,7 @@ def _metrics(outcome: str, t_fault: float) -> dict[str, float]:
         "max_altitude_loss": 600 * s,
         "max_path_deviation": 5 + 2000 * s,
         "touchdown_speed": 12.0 if outcome == "catastrophic" else (2.5 if crashed else 0.8),
+        "touchdown_ground_speed": 14.0 if outcome == "catastrophic" else (6.0 if crashed else 0.3),
         "min_energy_reserve": 0.70 - s,
         "max_motor_power_ratio": 1.21 + s,
         "time_above_irp": 100 * s,

@@ -17,6 +17,7 @@ BENIGN = {  # a completed flight with comfortable margins
     "max_altitude_loss": 2.0,
     "max_path_deviation": 3.0,
     "touchdown_speed": 0.5,
+    "touchdown_ground_speed": 0.4,
     "min_energy_reserve": 0.3,
     "max_motor_power_ratio": 0.9,
     "time_above_irp": 0.0,
@@ -32,6 +33,8 @@ CASES = [  # (changes, landed, mitigation, outcome, metric named in decided_by)
     ({"max_attitude": math.radians(61)}, True, 0, Outcome.CATASTROPHIC, "max_attitude"),
     ({"max_rate": math.radians(210)}, False, 0, Outcome.CATASTROPHIC, "max_rate"),  # tumbling: upset
     ({"touchdown_speed": 3.1}, True, 0, Outcome.CATASTROPHIC, "touchdown_speed"),
+    ({"touchdown_ground_speed": 11.7, "touchdown_speed": 2.7}, True, 1, Outcome.CATASTROPHIC,
+     "touchdown_ground_speed"),  # the quad's shaft break of issue 27: a run-on landing off the pad
     ({"max_altitude_loss": 31.0}, False, 0, Outcome.CATASTROPHIC, "airborne_altitude_loss"),
     ({}, True, 2, Outcome.CRITICAL, "land_now"),
     ({}, False, 0, Outcome.CRITICAL, "not landed"),
@@ -39,6 +42,8 @@ CASES = [  # (changes, landed, mitigation, outcome, metric named in decided_by)
     ({"max_altitude_loss": 31.0}, True, 0, Outcome.CRITICAL, "max_altitude_loss"),
     ({"min_rotor_speed_ratio": 0.85}, True, 0, Outcome.CRITICAL, "min_rotor_speed_ratio"),
     ({"touchdown_speed": 2.5}, True, 0, Outcome.CRITICAL, "touchdown_speed"),
+    ({"touchdown_ground_speed": 6.0}, True, 0, Outcome.CRITICAL, "touchdown_ground_speed"),
+    ({"touchdown_ground_speed": 5.0}, True, 0, Outcome.MINOR, "no threshold"),  # at the limit: not past it
     ({}, True, 1, Outcome.MAJOR, "divert"),
     ({"min_energy_reserve": 0.08}, True, 0, Outcome.MAJOR, "min_energy_reserve"),
     ({"time_above_irp": 1.5}, True, 0, Outcome.MAJOR, "time_above_irp"),
@@ -89,6 +94,21 @@ def test_thresholds_are_overridable():
         classify(*batch(rows), Thresholds(critical_rotor_speed_ratio=0.8)).outcome[0]
         == Outcome.MINOR
     )
+
+
+def test_ground_speed_thresholds_are_overridable_from_the_study(tmp_path):
+    from det.study import StudyError, load_study
+
+    head = '[study]\nname = "t"\n[vehicle]\nname = "quad_electric"\n[mission]\nname = "ndarc"\n[outcomes]\n'
+    p = tmp_path / "s.toml"
+    p.write_text(head + "crash_touchdown_ground_speed = 15.0\ngear_touchdown_ground_speed = 8.0\n")
+    th = load_study(p).outcomes
+    rows = [({"touchdown_ground_speed": 11.7}, True, 0)]
+    assert classify(*batch(rows), th).outcome[0] == Outcome.CRITICAL  # a run-on landing, no crash
+    assert classify(*batch(rows)).outcome[0] == Outcome.CATASTROPHIC
+    p.write_text(head + "gear_touchdown_ground_speed = 12.0\n")
+    with pytest.raises(StudyError, match="must not exceed crash_touchdown_ground_speed"):
+        load_study(p)
 
 
 @pytest.mark.parametrize("bad", ["nan_metric", "not_finite"])

@@ -1,0 +1,44 @@
+"""Guidance: a land-now begun low in forward flight stops before it reaches the ground."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from det.classify import Thresholds
+from sim_jax import guidance
+from sim_jax.faults import Effect
+from sim_jax.mission import Kind
+from vehicles import build, registry
+
+
+def _params() -> guidance.GuidanceParams:
+    mission = build.mission_arrays(registry.spec("quad_electric"), "ndarc")
+    return guidance.GuidanceParams(
+        mission, accel=jnp.float32(0.5), vert_accel=jnp.float32(0.5), k_pos=jnp.float32(0.3),
+        k_alt=jnp.float32(0.3), emergency_rate=jnp.float32(2.54), touchdown_rate=jnp.float32(0.76),
+        mitigation_of_effect=jnp.zeros(max(Effect) + 1, jnp.int32), mitigation_of_config=jnp.zeros(1, jnp.int32))
+
+
+@pytest.mark.parametrize("h0,v0", [(60.0, 40.0), (150.0, 50.0), (20.0, 15.0)])
+def test_a_land_now_in_the_descent_touches_down_slow(h0, v0):
+    """A vehicle that follows the references exactly, told to land now in the descent at h0 [m]
+    and v0 [m/s], reaches the ground below the pad's ground-speed limit and never sinks faster
+    than the emergency rate (it used to touch down at ~25 m/s: sink at the emergency rate while
+    braking at 0.05 g)."""
+    gp, dt = _params(), 0.1
+    seg = int(np.flatnonzero(np.asarray(gp.mission.kind) == Kind.DESCENT)[0])
+    gs0 = guidance.initial_guidance(h0)._replace(seg=jnp.int32(seg), vx_cmd=jnp.float32(v0))
+
+    def step(carry, k):
+        gs, x, h, vx, climb = carry
+        gs, ref = guidance.guidance_step(gp, gs, x, h, vx, climb, k * dt, dt, jnp.int32(guidance.LAND_NOW), False)
+        return (gs, x + ref.vx * dt, h + ref.climb * dt, ref.vx, ref.climb), (h, ref.vx, ref.climb)
+
+    init = (gs0, jnp.float32(0.0), jnp.float32(h0), jnp.float32(v0), jnp.float32(0.0))
+    _, (h, vx, climb) = jax.jit(lambda c: jax.lax.scan(step, c, jnp.arange(3000, dtype=jnp.float32)))(init)
+    h, vx, climb = map(np.asarray, (h, vx, climb))
+    down = int(np.argmax(h <= 0.0))
+    assert down > 0, "never reached the ground"
+    assert abs(vx[down]) < Thresholds().gear_touchdown_ground_speed
+    assert np.all(-climb[:down] <= 2.54 + 1e-4)
