@@ -15,17 +15,18 @@ def cmd_run(args) -> int:
 
     from det.preflight import preflight
     from det.results import RunFolderError, check_free
-    from det.study import StudyError, load_study, usable_cpus
+    from det.study import StudyError, check_devices, load_study
     from fault_catalog.errors import InputError
 
     try:
         study = load_study(args.study)
         if args.devices is not None:
-            if not 1 <= args.devices <= usable_cpus():
-                print(f"error: --devices {args.devices}: between 1 and this machine's {usable_cpus()} CPUs "
-                      "(a host device is a core)", file=sys.stderr)
+            try:
+                devices = check_devices(args.devices)
+            except ValueError as err:
+                print(f"error: --devices {args.devices}: {err}", file=sys.stderr)
                 return 2
-            study = dataclasses.replace(study, run=dataclasses.replace(study.run, devices=args.devices))
+            study = dataclasses.replace(study, run=dataclasses.replace(study.run, devices=devices))
         named = preflight(study)
     except (StudyError, InputError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)

@@ -44,10 +44,11 @@ import pyarrow as pa
 from det import hdet, refine, results
 from det.classify import classify, mitigation_names, outcome_names
 from det.outcomes import Outcome
+from det.preflight import check_depth, check_phases, selected
 from det.progress import Progress, make_progress
 from det.schema import METRICS
 from det.simulator import RunResult, Simulator
-from det.study import Study, dump_study, select_modes
+from det.study import Study, dump_study
 from det.summary import summary_table
 from det.tree import (
     Child,
@@ -164,24 +165,12 @@ class _Done:
 def context(study: Study, sim: Simulator, catalog_modes: list[FaultMode]) -> Context:
     b = study.branching
     phases = sim.phases()
-    labels = {p.label for p in phases}
-    for name in b.phase_intervals:
-        if name not in labels:
-            raise study.error(
-                f"branching.phase_intervals.{name}",
-                f"no such phase in this mission (phases: {', '.join(p.label for p in phases)})",
-            )
+    check_phases(study, tuple(dict.fromkeys(p.label for p in phases)))
     grid = mission_grid(phases, b.intervals, b.phase_intervals, b.onset_fraction)
     empty = sim.empty_faults(1)
     k = int(np.shape(empty.component)[-1])
-    if k < b.max_depth:
-        raise study.error(
-            "branching.max_depth",
-            f"the simulator carries {k} fault events per branch, fewer than {b.max_depth}",
-        )
-    groups = equivalence_groups(select_modes(catalog_modes, study.faults))
-    if catalog_modes and not groups:
-        raise study.error("faults", "include/exclude leave no fault mode of the catalog")
+    check_depth(study, k)
+    groups = equivalence_groups(selected(study, catalog_modes))
     flown = [merged(g) for g in groups]
     channels = tuple(getattr(sim, "hazard_channels", ()))
     missing = set(hazard_channels(flown)) - set(channels)

@@ -41,10 +41,7 @@ def check_names(study: Study) -> tuple[str, ...]:
         phases = phase_labels(study.mission.name)
     except ValueError as e:
         raise study.error("mission.name", str(e)) from None
-    for name in study.branching.phase_intervals:
-        if name not in phases:
-            raise study.error(f"branching.phase_intervals.{name}",
-                              f"no phase {name!r} in mission {study.mission.name} (phases: {', '.join(phases)})")
+    check_phases(study, phases)
     try:
         wind_fields(study.mission.wind)
     except ValueError as e:
@@ -62,16 +59,37 @@ def preflight(study: Study) -> Named:
     f = study.faults
     catalog = (load_catalog(f.fmeca, study.vehicle.name, f.fta or None) if f.fmeca
                else load_default_catalog(study.vehicle.name))
-    if catalog.modes and not select_modes(list(catalog.modes), f):
-        key = "faults.include" if f.include else "faults.exclude"
-        raise study.error(key, f"include/exclude leave no fault mode of the catalog's {len(catalog.modes)}")
-    slots = VehicleConfig.n_fault_slots
-    if study.branching.max_depth > slots:
-        raise study.error("branching.max_depth",
-                          f"the simulator carries {slots} fault events per branch, fewer than {study.branching.max_depth}")
+    selected(study, list(catalog.modes))
+    check_depth(study, VehicleConfig.n_fault_slots)
     wind = parse_wind(study.mission.wind)
     _check_parameters(study, wind)
     return Named(catalog, wind)
+
+
+def check_phases(study: Study, phases) -> None:
+    """Refuse a ``[branching.phase_intervals]`` name that is none of the mission's ``phases``
+    (labels; the engine checks them again against the flown nominal's)."""
+    for name in study.branching.phase_intervals:
+        if name not in phases:
+            raise study.error(f"branching.phase_intervals.{name}",
+                              f"no phase {name!r} in mission {study.mission.name} (phases: {', '.join(phases)})")
+
+
+def check_depth(study: Study, slots: int) -> None:
+    """Refuse a ``max_depth`` above the simulator's fault events per branch."""
+    if study.branching.max_depth > slots:
+        raise study.error("branching.max_depth",
+                          f"the simulator carries {slots} fault events per branch, fewer than {study.branching.max_depth}")
+
+
+def selected(study: Study, modes: list) -> list:
+    """The catalog ``modes`` the study's include/exclude keep; refused where they keep none of
+    a catalog that has some."""
+    kept = select_modes(modes, study.faults)
+    if modes and not kept:
+        key = "faults.include" if study.faults.include else "faults.exclude"
+        raise study.error(key, f"include/exclude leave no fault mode of the catalog's {len(modes)}")
+    return kept
 
 
 def _check_parameters(study: Study, wind) -> None:

@@ -202,11 +202,13 @@ def usable_cpus() -> int:
         return os.cpu_count() or 1
 
 
-def _devices(v) -> int:
+def check_devices(v) -> int:
+    """Host devices to fly on: an integer from 1 to this machine's usable CPUs (a host device is a
+    core, DESIGN.md 10); ValueError otherwise. For ``[run] devices`` and ``det run --devices``."""
     n = _int(1)(v)
     if n > usable_cpus():
-        raise ValueError(f"{n} devices, but this machine has {usable_cpus()} CPUs: a host device is a "
-                         f"core (DESIGN.md 10), so at most {usable_cpus()}")
+        raise ValueError(f"{n} devices, but this machine's {usable_cpus()} CPUs allow at most "
+                         f"{usable_cpus()}: a host device is a core (DESIGN.md 10)")
     return n
 
 
@@ -263,7 +265,7 @@ _KEYS: dict[str, dict[str, tuple[str, Any]]] = {
     "run": {
         "out_dir": ("out_dir", "path"),
         "batch_size": ("batch_size", _int(1, 1 << 20)),
-        "devices": ("devices", _devices),
+        "devices": ("devices", check_devices),
         "record_worst": ("record_worst", _int(0, 1000)),
         "dt": ("dt", _step),
         "slots": ("slots", _int(8, 1 << 16)),

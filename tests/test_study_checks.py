@@ -213,3 +213,11 @@ def test_a_finished_run_leaves_its_rate_for_the_next_estimate(tmp_path, monkeypa
     rate, source = workload.remembered_rate("quad_electric", 2)
     assert rate == pytest.approx(5e5) and "last run on this machine" in source
     assert workload.remembered_rate("quad_electric", 1)[0] == workload.REFERENCE_RATE
+
+
+def test_every_vehicle_name_is_its_modules_spec():
+    """registry.NAMES is checked without importing the vehicles: each must name its module's SPEC."""
+    from vehicles import registry
+
+    assert [registry.spec(n).name for n in registry.NAMES] == list(registry.NAMES)
+    assert list(registry.VEHICLES) == list(registry.NAMES)
