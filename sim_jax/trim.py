@@ -80,6 +80,8 @@ class TrimPoint(NamedTuple):
     power: float  # total rotor shaft power [W]
     rotor_torque: np.ndarray  # (n_r,) aerodynamic shaft torque of each rotor [N m]
     x_trim: np.ndarray  # (n_x,) the regulated state (controller.regulated_state, + rpm states)
+    climb: float  # climb rate [m/s] (negative: descent)
+    torque_slope: np.ndarray  # (n_r,) d rotor_torque / d own rotor command [N m per rad or -]
 
 
 def nominal_setup(mixer, n_r: int, rpm: RpmLoop | None = None, cmd_range: tuple | None = None) -> TrimSetup:
@@ -126,8 +128,9 @@ def _inputs(cfg: DrivetrainConfig, p: PlantParams, st: TrimSetup, u, rho, drive_
 
 
 def trim_level(cfg: DrivetrainConfig, p: PlantParams, setup: TrimSetup, rho: float, speed: float,
-               guess: np.ndarray | None = None, iterations: int = 25) -> TrimPoint:
-    """Trim for level flight at `speed` [m/s] north, heading north, no wind."""
+               guess: np.ndarray | None = None, iterations: int = 25, climb: float = 0.0) -> TrimPoint:
+    """Trim for steady straight flight at `speed` [m/s] north and `climb` [m/s] up (0: level),
+    heading north, no wind."""
     with jax.enable_x64(True):
         p64, st = _f64(p), _f64(setup)
         n_r, n_u = len(cfg.rotor_nodes), np.shape(setup.mixer)[1]
@@ -137,22 +140,20 @@ def trim_level(cfg: DrivetrainConfig, p: PlantParams, setup: TrimSetup, rho: flo
         else:
             z = jnp.asarray(guess, jnp.float64)
         z = z.at[:n_u].set(jnp.where(st.free > 0, z[:n_u], st.u_fixed))
-        args = (p64, st, jnp.float64(rho), jnp.float64(speed))
-        for _ in range(iterations):
-            z = _newton_step(cfg, z, *args)
+        args = (p64, st, jnp.float64(rho), jnp.array([speed, climb], jnp.float64))
+        z = _newton(cfg, iterations, z, *args)
         if n_u > 4 and setup.cmd_range is not None:  # redundant per-rotor controls: allocate for margin
             z, at_bound = _bounded_trim(cfg, z, *args)
             held = st._replace(free=st.free * ~at_bound, u_fixed=jnp.where(at_bound, z[:n_u], st.u_fixed))
-            for _ in range(POLISH_ITERATIONS):  # the commands the bounds stopped stay there
-                z = _newton_step(cfg, z, p64, held, *args[2:])
-        r, m, a, b, c, power, torque, x_trim = _trim_report(cfg, z, *args)
+            z = _newton(cfg, POLISH_ITERATIONS, z, p64, held, *args[2:])  # the commands the bounds stopped stay there
+        r, m, a, b, c, power, torque, x_trim, slope = _trim_report(cfg, z, *args)
         weight = float(p64.airframe.mass) * 9.80665
         f_res = float(jnp.linalg.norm(r[:3]) * p64.airframe.mass / weight)
         m_res = float(jnp.linalg.norm(jnp.concatenate([r[3:6] * p64.airframe.inertia / (weight * p64.rotor.radius[0]),
                                                        r[6 + 2 * n_r:]])))
         return TrimPoint(speed, np.asarray(z[:n_u]), jax.tree.map(np.asarray, m), f_res, m_res,
                          np.asarray(a), np.asarray(b), np.asarray(c), float(power), np.asarray(torque),
-                         np.asarray(x_trim))
+                         np.asarray(x_trim), climb, np.asarray(slope))
 
 
 def guess_from(tp: TrimPoint) -> np.ndarray:
@@ -160,47 +161,52 @@ def guess_from(tp: TrimPoint) -> np.ndarray:
     return np.concatenate([tp.controls, np.asarray(tp.mech.body.euler[:2]), np.asarray(tp.mech.flap).ravel()])
 
 
-def _trim_mech(cfg: DrivetrainConfig, p: PlantParams, st: TrimSetup, z, speed) -> Mech:
+def _trim_mech(cfg: DrivetrainConfig, p: PlantParams, st: TrimSetup, z, flight) -> Mech:
+    """The state of trim unknowns z in the flight (2,) = (speed north, climb rate) [m/s]."""
     n_u = st.mixer.shape[1]
     euler = jnp.stack([z[n_u], z[n_u + 1], 0.0])
-    vel = body_to_ned(euler).T @ jnp.stack([speed, 0.0, 0.0])
+    vel = body_to_ned(euler).T @ jnp.stack([flight[0], 0.0, -flight[1]])
     body = RigidBody(jnp.zeros(3), vel, euler, jnp.zeros(3))
     omega = _node_speeds(cfg, _rotor_speeds(p, st, z[:n_u]), p.drivetrain.omega_nominal)
     return Mech(body, z[n_u + 2:].reshape(-1, 2), omega)
 
 
-def _residual(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
+def _residual(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, flight):
     """Body and flapping accelerations; and for freewheeling rotors their shaft torque over
     (weight x rotor radius / n_r), which an undriven rotor in equilibrium does not have."""
     n_u = st.mixer.shape[1]
-    m, u = _trim_mech(cfg, p, st, z, speed), _inputs(cfg, p, st, z[:n_u], rho)
-    d = plant_derivative(cfg, p, m, u)
+    m, u = _trim_mech(cfg, p, st, z, flight), _inputs(cfg, p, st, z[:n_u], rho)
+    d = plant_derivative(cfg, p, m, u, governed=True)
     scale = p.airframe.mass * 9.80665 * p.rotor.radius / st.on.shape[0]
     wheel = _wheel(st) * loads(cfg, p, m, u).torque / scale
     return jnp.concatenate([jnp.concatenate([d.body.vel, d.body.rates, d.flap.reshape(-1)]) * st.weight, wheel])
 
 
-def _jacobian(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
+def _jacobian(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, flight):
     """d residual / dz with the held controls' columns zeroed."""
     n_u = st.mixer.shape[1]
-    jac = jax.jacfwd(_residual, argnums=1)(cfg, z, p, st, rho, speed)
+    jac = jax.jacfwd(_residual, argnums=1)(cfg, z, p, st, rho, flight)
     return jac * jnp.concatenate([st.free, jnp.ones(z.shape[0] - n_u)])[None, :]
 
 
-@partial(jax.jit, static_argnums=0)
-def _newton_step(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
-    """Minimum-norm Newton step, at most MAX_STEP long (damped far from the solution)."""
-    r = _residual(cfg, z, p, st, rho, speed)
-    dz = jnp.linalg.lstsq(_jacobian(cfg, z, p, st, rho, speed), r)[0]
-    return z - dz * jnp.minimum(1.0, MAX_STEP / jnp.max(jnp.abs(dz)))
+@partial(jax.jit, static_argnums=(0, 1))
+def _newton(cfg: DrivetrainConfig, iterations: int, z, p, st: TrimSetup, rho, flight):
+    """`iterations` minimum-norm Newton steps, each at most MAX_STEP long (damped far from the
+    solution), in one compiled loop (a call per step cost more than the step)."""
+    def one(_, z):
+        r = _residual(cfg, z, p, st, rho, flight)
+        dz = jnp.linalg.lstsq(_jacobian(cfg, z, p, st, rho, flight), r)[0]
+        return z - dz * jnp.minimum(1.0, MAX_STEP / jnp.max(jnp.abs(dz)))
+
+    return jax.lax.fori_loop(0, iterations, one, z)
 
 
 @partial(jax.jit, static_argnums=0)
-def _residual_and_jacobian(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
-    return _residual(cfg, z, p, st, rho, speed), _jacobian(cfg, z, p, st, rho, speed)
+def _residual_and_jacobian(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, flight):
+    return _residual(cfg, z, p, st, rho, flight), _jacobian(cfg, z, p, st, rho, flight)
 
 
-def _bounded_trim(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
+def _bounded_trim(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, flight):
     """The trim with every running rotor's command inside its range less ALLOCATION_MARGIN,
     from z: bounded least squares (SciPy's trust-region reflective) on the residual, plus a
     small pull of the commands towards the middle of the range so that redundant rotors share
@@ -231,9 +237,9 @@ def _bounded_trim(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
         once per point (SciPy asks for the jacobian where it evaluated last), copied out at once."""
         if "x" not in last or not np.array_equal(last["x"], x):
             xj = jnp.asarray(x)
-            both = [_residual_and_jacobian(cfg, xj, p, st, rho, speed)]
+            both = [_residual_and_jacobian(cfg, xj, p, st, rho, flight)]
             if yaw_free:
-                both.append(_residual_and_jacobian(cfg, xj, p, every, rho, speed))
+                both.append(_residual_and_jacobian(cfg, xj, p, every, rho, flight))
             last["x"], last["v"] = np.array(x), jax.device_get(both)
         return last["v"]
 
@@ -262,16 +268,22 @@ def _bounded_trim(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
 
 
 @partial(jax.jit, static_argnums=0)
-def _trim_report(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, speed):
+def _trim_report(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, flight):
     n_u = st.mixer.shape[1]
-    m = _trim_mech(cfg, p, st, z, speed)
+    m = _trim_mech(cfg, p, st, z, flight)
     u = _inputs(cfg, p, st, z[:n_u], rho)
     rl = loads(cfg, p, m, u)
     torque = jnp.where(jnp.maximum(st.on, _wheel(st)) > 0, rl.torque, 0.0)
     x_trim = jnp.concatenate([regulated_state(m), _rpm_trim_states(cfg, p, st, m, torque)])
     a, b, c = linearize(cfg, p, st, m, z[:n_u], x_trim, rho)
     power = jnp.sum(torque * m.omega[jnp.array(cfg.rotor_nodes)])
-    return _residual(cfg, z, p, st, rho, speed), m, a, b, c, power, torque, x_trim
+
+    def torque_of(controls):
+        mm = _trim_mech(cfg, p, st, z.at[:n_u].set(controls), flight)
+        return loads(cfg, p, mm, _inputs(cfg, p, st, controls, rho)).torque
+
+    per_command = jax.jacfwd(torque_of)(z[:n_u]) @ jnp.linalg.pinv(st.mixer)  # (n_r, n_r)
+    return _residual(cfg, z, p, st, rho, flight), m, a, b, c, power, torque, x_trim, jnp.diag(per_command)
 
 
 def _rpm_trim_states(cfg: DrivetrainConfig, p: PlantParams, st: TrimSetup, m: Mech, torque):
@@ -302,7 +314,7 @@ def linearize(cfg: DrivetrainConfig, p: PlantParams, st: TrimSetup, m: Mech, u, 
         base = lambda d: jnp.concatenate([d.body.vel, d.body.rates, d.body.euler, d.body.pos[1:2],  # noqa: E731
                                           d.flap.reshape(-1)])
         if st.rpm is None:
-            return base(plant_derivative(cfg, p, mm, _inputs(cfg, p, st, u, rho)))
+            return base(plant_derivative(cfg, p, mm, _inputs(cfg, p, st, u, rho), governed=True))
         gear = p.drivetrain.gear_ratio
         err = gear * (om * (st.mixer @ u) - x[n_base:n_base + n_r]) * st.on  # motor-shaft speed error
         torque = st.rpm.kt * (st.rpm.kp * err + x[n_base + n_r:])
