@@ -53,16 +53,25 @@ def loads(cfg: DrivetrainConfig, p: PlantParams, m: Mech, u: PlantInputs) -> Rot
     return rotor_loads(p.rotor, omega_rotor, u.collective, v_hub, m.body.rates, m.flap, u.rho)
 
 
-def plant_derivative(cfg: DrivetrainConfig, p: PlantParams, m: Mech, u: PlantInputs) -> Mech:
-    """dMech/dt."""
+def plant_derivative(cfg: DrivetrainConfig, p: PlantParams, m: Mech, u: PlantInputs, governed: bool = False) -> Mech:
+    """dMech/dt. governed: the rotor speeds are held by ideal drives whatever u.drive_torque says
+    (trim and the collective-pitch design model: the governor's job), so each rotor passes its
+    aerodynamic torque to the airframe."""
     rl = loads(cfg, p, m, u)
     v_air = m.body.vel - body_to_ned(m.body.euler).T @ u.wind
     force = jnp.sum(rl.force, axis=0) + fuselage_drag(p.airframe, v_air, u.rho)
-    moment = jnp.sum(rl.moment, axis=0)
-    body_dot = rigid_body_derivative(p.airframe, m.body, force, moment)
     dp = p.drivetrain
     torque = node_torque(cfg, -rl.torque / u.rotor_eta, u.drive_torque * dp.gear_ratio * u.drive_eta)
     omega_dot = node_acceleration(u.reach, dp.inertia, torque)
+    # the airframe feels each rotor's shaft torque, which is its aerodynamic torque plus what
+    # accelerates the rotor (I dw/dt): a freed rotor spinning down passes none, a rotor sped up
+    # by its motor passes more than its drag while it speeds up
+    moment = jnp.sum(rl.moment, axis=0)
+    if not governed:
+        rotor = jnp.array(cfg.rotor_nodes)
+        spin_up = jnp.sum(p.rotor.spin * dp.inertia[rotor] * omega_dot[rotor])
+        moment = moment + jnp.stack([0.0 * spin_up, 0.0 * spin_up, spin_up])
+    body_dot = rigid_body_derivative(p.airframe, m.body, force, moment)
     return Mech(body_dot, rl.flap_dot, omega_dot)
 
 
