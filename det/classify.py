@@ -52,6 +52,11 @@ class Thresholds:
     # on the pad; more is a run-on landing the pad and the gear are not meant for
     impact_altitude_loss: float = 30.0  # [m] not landed and lost more: ground impact
     critical_attitude: float = math.radians(20.0)  # [rad] above: critical excursion
+    # Body rate above: critical, loss of directional control. Estimate: a vehicle that has given
+    # up yaw, or a quadrotor on three rotors, turns about its thrust at 0.3-1 rad/s; 30 deg/s is
+    # ten standard-rate turns (3 deg/s) and within ADS-33E-PRF's aggressive-agility yaw rates,
+    # beyond anything a passenger flight commands
+    critical_rate: float = math.radians(30.0)  # [rad/s]
     critical_altitude_loss: float = 30.0  # [m] above: critical excursion
     critical_rotor_speed_ratio: float = 0.90  # [-] below: critical rotor droop
     gear_touchdown_speed: float = 2.0  # [m/s] above: landing-gear limit exceeded
@@ -97,6 +102,7 @@ def _rules(th: Thresholds):
             th.critical_attitude,
             f"{deg(th.critical_attitude):g} deg",
         ),
+        (Outcome.CRITICAL, "max_rate", ">", th.critical_rate, f"{deg(th.critical_rate):g} deg/s"),
         (Outcome.CRITICAL, "max_altitude_loss", ">", th.critical_altitude_loss, None),
         (Outcome.CRITICAL, "min_rotor_speed_ratio", "<", th.critical_rotor_speed_ratio, None),
         (Outcome.CRITICAL, "touchdown_speed", ">", th.gear_touchdown_speed, None),

@@ -61,6 +61,7 @@ class JaxSimulator:
                  hazard_channels: tuple = ()):
         """hazard_channels: (Component, slot, fault_catalog.hazard.Hazard) the carry integrates."""
         self.spec = registry.spec(vehicle)
+        self.mission = mission
         self.cfg = build.config(self.spec, dt, wind)
         self.hazard_channels = tuple(hazard_channels)
         hp = _hazard_params(self.hazard_channels, self.spec)
@@ -102,7 +103,7 @@ class JaxSimulator:
 
     def describe(self) -> dict:
         """Manifest entries (det.engine): the vehicle's numbers and its drives' efficiency map."""
-        return describe.manifest_entries(self.spec, self.params.power)
+        return describe.manifest_entries(self.spec, self.params.power, envelope=not self.mission.startswith("hover:"))
 
     def initial_state(self):
         return jax.tree.map(np.asarray, self._s0)

@@ -252,6 +252,7 @@ _KEYS: dict[str, dict[str, tuple[str, Any]]] = {
         "crash_touchdown_speed": ("crash_touchdown_speed", _float(0.0, 100.0, open_lo=True)),
         "impact_altitude_loss": ("impact_altitude_loss", _float(0.0, 1e5)),
         "critical_attitude_deg": ("critical_attitude", _deg(0.0, 180.0)),
+        "critical_rate_deg_s": ("critical_rate", _deg(0.0, 3600.0)),
         "critical_altitude_loss": ("critical_altitude_loss", _float(0.0, 1e5)),
         "critical_rotor_speed_ratio": ("critical_rotor_speed_ratio", _float(0.0, 1.5)),
         "gear_touchdown_speed": ("gear_touchdown_speed", _float(0.0, 100.0, open_lo=True)),
@@ -406,6 +407,8 @@ def _check(study: Study, text: str) -> Study:
         raise err("outcomes.critical_rotor_speed_ratio", "must not be below rotor_speed_floor")
     if th.critical_attitude > th.crash_attitude:
         raise err("outcomes.critical_attitude_deg", "must not exceed crash_attitude_deg")
+    if th.critical_rate > th.crash_rate:
+        raise err("outcomes.critical_rate_deg_s", "must not exceed crash_rate_deg_s")
     if th.gear_touchdown_speed > th.crash_touchdown_speed:
         raise err("outcomes.gear_touchdown_speed", "must not exceed crash_touchdown_speed")
     if th.gear_touchdown_ground_speed > th.crash_touchdown_ground_speed:

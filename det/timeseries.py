@@ -12,7 +12,7 @@ UNITS = {
     "t": "s", "x": "m", "y": "m", "z": "m", "altitude": "m", "u": "m/s", "v": "m/s", "w": "m/s",
     "ground_speed": "m/s", "climb_rate": "m/s", "phi": "rad", "theta": "rad", "psi": "rad",
     "p": "rad/s", "q": "rad/s", "r": "rad/s", "rotor_speed": "rad/s", "collective": "rad",
-    "rotor_thrust": "N", "rotor_torque": "N m", "motor_speed": "rad/s", "motor_torque": "N m",
+    "rotor_thrust": "N", "rotor_torque": "N m", "flap_long": "rad", "flap_lat": "rad", "motor_speed": "rad/s", "motor_torque": "N m",
     "motor_power": "W", "motor_iq": "A", "motor_temp": "K", "battery_soc": "-", "battery_voltage": "V",
     "battery_current": "A", "battery_power": "W", "battery_temp": "K",
     "engine_ng": "rpm", "engine_np": "rpm", "engine_power": "W", "fuel_flow": "kg/s", "generator_power": "W",
@@ -47,11 +47,13 @@ def frame(states, outputs, gear_ratio: np.ndarray, rotor_nodes, drive_nodes) -> 
     rates = np.asarray(b.rates)[:n]
     cols.update(p=rates[:, 0], q=rates[:, 1], r=rates[:, 2])
     omega = np.asarray(states.mech.omega)[:n]
+    flap = np.asarray(states.mech.flap)[:n]  # tip-path-plane tilt towards body +x (aft flapping < 0), +y
     for i, node in enumerate(rotor_nodes):
         cols[f"rotor_speed_{i + 1}"] = omega[:, node]
         cols[f"collective_{i + 1}"] = np.asarray(outputs.collective)[:n, i]
         cols[f"rotor_thrust_{i + 1}"] = np.asarray(outputs.rotor_thrust)[:n, i]
         cols[f"rotor_torque_{i + 1}"] = np.asarray(outputs.rotor_torque)[:n, i]
+        cols[f"flap_long_{i + 1}"], cols[f"flap_lat_{i + 1}"] = flap[:, i, 0], flap[:, i, 1]
     cols.update(_power_columns(outputs.power, omega, gear_ratio, drive_nodes, n))
     return pd.DataFrame({k: np.asarray(v, dtype=object if k == "phase" else np.float64) for k, v in cols.items()})
 

@@ -7,6 +7,7 @@ import json
 
 from reports import analysis
 from reports.contributor_figures import fault_time_map, pareto_figure
+from reports.envelope import envelope_figure
 from reports.mission_figures import nominal_figures
 from reports.run_folder import RunData
 from reports.static_dynamic import beta_html, fta_html, hazards_html
@@ -113,6 +114,16 @@ def nominal(run: RunData) -> Section:
     return "nominal", "Nominal mission", figs
 
 
+def envelope(run: RunData) -> Section:
+    intro = (
+        "<p>Where each of the vehicle's configurations (intact, and each rotor lost with the "
+        "strategy its controller was designed for) flies steadily with margin, over speed and climb "
+        "rate. A divert or land-now keeps to the band of the configuration flying: it slows to the "
+        "fastest speed at which it may descend at the mission's rate before it descends.</p>"
+    )
+    return "envelope", "Degraded flight envelope", intro + figure_html(envelope_figure(run.manifest))
+
+
 def transients(run: RunData) -> Section:
     parts = []
     for cls in analysis.SEVERE:
@@ -182,5 +193,5 @@ def details(run: RunData) -> Section:
     return "details", "Study details", "".join(parts)
 
 
-ALL = (headline, event_tree, contributors, static_dynamic, rate_data, parameter_samples, nominal, transients,
-       details)
+ALL = (headline, event_tree, contributors, static_dynamic, rate_data, parameter_samples, nominal, envelope,
+       transients, details)

@@ -13,6 +13,10 @@ come from sim_jax.lqi (SciPy's CARE solver, float64), designed in vehicles.confi
 
 Configuration 0 is the intact vehicle; configuration 1 + i is "rotor i lost". The vehicle step
 selects it from the detected faults (sim_jax.vehicle), so it is one compiled program.
+
+The LQI's rotor commands go through sim_jax.allocation, which keeps roll and pitch first, then
+heave, then yaw, inside each rotor's command range and its drive's torque limit; an integrator
+whose axis the allocator could not deliver stops growing.
 """
 from __future__ import annotations
 
@@ -20,11 +24,13 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
+from sim_jax import allocation as al
 from sim_jax.airframe import body_to_ned
 from sim_jax.linalg import matvec
 from sim_jax.plant import Mech
 
 N_TRACKED = 4  # forward speed, climb rate, lateral position, heading
+INTEGRATOR_AXES = (al.PITCH, al.HEAVE, al.ROLL, al.YAW)  # the axis each tracked output's integrator acts through
 
 
 class ControlParams(NamedTuple):
@@ -38,6 +44,8 @@ class ControlParams(NamedTuple):
     integ_limit: jnp.ndarray  # (4,) anti-windup bound of each integrator [m, m, m s, rad s]
     rotor_off: jnp.ndarray  # (n_cfg, n_rotors) bool: rotor commanded to rest (speed 0) in each configuration
     fixed_pitch: jnp.ndarray  # (n_rotors,) blade pitch of variable-RPM rotors [rad] (unused otherwise)
+    allocation: al.AllocationParams  # rotor effectiveness and torque bounds of each configuration
+    heading_linear: jnp.ndarray  # (n_cfg,) heading error each configuration's gains act on [rad] (heading_frame)
 
 
 def regulated_state(m: Mech) -> jnp.ndarray:
@@ -76,10 +84,41 @@ def _blend(w, rows):
     return w[0] * rows[0] if w.shape[0] == 1 else w[0] * rows[0] + w[1] * rows[1]
 
 
-def control_law(cp: ControlParams, integ, m: Mech, extra, ref_vx, ref_climb, dt, config):
+U, V, PHI, THETA, PSI, Y = 0, 1, 6, 7, 8, 9  # indices in regulated_state
+
+
+def heading_frame(x, x_trim, integ, linear):
+    """The LQI's horizontal errors seen from the vehicle's heading (Brescianini and D'Andrea's
+    tilt-prioritised control, ArduPilot's accel_to_lean_angles). The schedule is trimmed flying
+    north at heading 0 and its design model already knows, to first order, what a small heading
+    error does; a heading error beyond `linear` [rad] (the design's, 0 for a configuration that
+    gave up yaw) it does not know. By that excess, the trim's body velocity and its thrust tilt
+    (towards the flight path) are rotated, and the path-frame position error (along-track: the
+    speed integrator, cross-track: y) is turned into forward and lateral, while the gains see
+    the heading error clipped to `linear`. A vehicle that turns (yaw given up, a quadrotor
+    spinning after a rotor loss) then tilts towards its path; with |heading| <= linear nothing
+    changes. The cross-track integrator has no along-track twin: only its lateral part
+    (cos of the excess) acts. Returns (x, x_trim, integ) for the gains."""
+    psi = jnp.arctan2(jnp.sin(x[PSI]), jnp.cos(x[PSI]))
+    kept = jnp.clip(psi, -linear, linear)
+    c, s = jnp.cos(psi - kept), jnp.sin(psi - kept)
+
+    def turn(a, b):  # a path-frame (north, east) pair in heading axes
+        return c * a + s * b, c * b - s * a
+
+    u_t, v_t = turn(x_trim[U], x_trim[V])
+    fwd, right = turn(-x_trim[THETA], x_trim[PHI])  # thrust tilt: nose-down pitch is forward
+    x_trim = x_trim.at[U].set(u_t).at[V].set(v_t).at[THETA].set(-fwd).at[PHI].set(right)
+    along, lateral = turn(integ[0], x[Y])
+    return x.at[Y].set(lateral).at[PSI].set(kept), x_trim, jnp.stack([along, integ[1], c * integ[2], integ[3]])
+
+
+def control_law(cp: ControlParams, integ, m: Mech, extra, ref_vx, ref_climb, dt, config, capacity):
     """One LQI update. extra: the regulated states beyond regulated_state(m) (variable RPM: rotor
-    speeds and speed integrators; empty otherwise); config: the gain set (configuration()).
-    Returns (new integrator state (4,), rotor commands (n_rotors,) [rad or -], controls (n_u,))."""
+    speeds and speed integrators; empty otherwise); config: the gain set (configuration());
+    capacity (n_rotors,): the torque fraction each rotor's drives are known to have left (1
+    healthy). Returns (new integrator state (4,), rotor commands (n_rotors,) [rad or -],
+    controls (n_u,))."""
     x = jnp.concatenate([regulated_state(m), extra])
     y = tracked_outputs(m)
     # schedule on the reference speed: the trim of the commanded flight condition is the
@@ -92,9 +131,18 @@ def control_law(cp: ControlParams, integ, m: Mech, extra, ref_vx, ref_climb, dt,
     pair = jnp.stack([i, jnp.minimum(i + 1, n_s - 1)]) if n_s > 1 else jnp.zeros(1, jnp.int32)
     w2 = w[pair]
     k, x_trim, u_trim = (_blend(w2, table[config, pair]) for table in (cp.gain, cp.x_trim, cp.u_trim))
+    ap = cp.allocation
+    effect, inverse, c0, torque, slope, limit = (_blend(w2, table[config, pair]) for table in (
+        ap.effect, ap.inverse, ap.command, ap.torque, ap.torque_slope, ap.torque_limit))
     n_x = x.shape[0]
-    u = u_trim - matvec(k[:, :n_x], x - x_trim) - matvec(k[:, n_x:], integ)
+    x, x_trim, integ_h = heading_frame(x, x_trim, integ, cp.heading_linear[config])
+    u = u_trim - matvec(k[:, :n_x], x - x_trim) - matvec(k[:, n_x:], integ_h)
+    lo, hi = al.command_bounds(c0, torque, slope, limit, capacity, cp.cmd_min, cp.cmd_max)
+    alloc = al.allocate(effect, inverse, c0, matvec(cp.mixer, u), lo, hi, ap.acting[config])
     err = y - jnp.stack([ref_vx, ref_climb, 0.0 * ref_vx, 0.0 * ref_vx])
-    integ = jnp.clip(integ + err * dt, -cp.integ_limit, cp.integ_limit)
-    command = jnp.clip(matvec(cp.mixer, u), cp.cmd_min, cp.cmd_max)
+    grown = jnp.clip(integ + err * dt, -cp.integ_limit, cp.integ_limit)
+    # anti-windup: an integrator whose axis the allocator cut may shrink but not grow
+    free = alloc.delivered[jnp.array(INTEGRATOR_AXES)] | (jnp.abs(grown) <= jnp.abs(integ))
+    integ = jnp.where(free, grown, integ)
+    command = jnp.clip(alloc.command, cp.cmd_min, cp.cmd_max)
     return integ, jnp.where(cp.rotor_off[config], 0.0, command), u  # a variable-RPM rotor off: stopped

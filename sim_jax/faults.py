@@ -214,6 +214,14 @@ def scale(f: FaultSet, component: Component, effect: Effect, n_slots: int, t) ->
     return jnp.prod(jnp.where(m, f.magnitude[:, None], 1.0), axis=0)
 
 
+def detected_scale(f: FaultSet, component: Component, effect: Effect, n_slots: int, t) -> jnp.ndarray:
+    """(n_slots,) product of the magnitudes of `effect` the monitor knows of by time t (1 where
+    none): :func:`scale` seen through the latency."""
+    on = (f.component == component) & (f.effect == effect) & (t >= f.onset + f.latency) & (t < f.onset + f.duration)
+    m = on[:, None] & on_slots(f, n_slots)
+    return jnp.prod(jnp.where(m, f.magnitude[:, None], 1.0), axis=0)
+
+
 def magnitude(f: FaultSet, component: Component, effect: Effect, n_slots: int, t) -> jnp.ndarray:
     """(n_slots,) largest magnitude of `effect` acting now on each slot (0 where none)."""
     m = (acting(f, component, t) & (f.effect == effect))[:, None] & on_slots(f, n_slots)

@@ -29,6 +29,20 @@ class GuidanceParams(NamedTuple):
     touchdown_rate: jnp.ndarray  # () final descent rate to the ground off the nominal plan [m/s]
     mitigation_of_effect: jnp.ndarray  # (n_effects,) int32 mitigation per sim_jax.faults.Effect
     mitigation_of_config: jnp.ndarray  # (n_cfg,) int32 mitigation while flying each rotor-out gain set
+    envelope: "EnvelopeLimits"  # where each gain set flies with margin (vehicles.envelope)
+
+
+class EnvelopeLimits(NamedTuple):
+    """The degraded flight envelope of each configuration, as a divert and a land-now fly it
+    (vehicles.envelope; where a configuration has no trim with margin at a speed, the values of
+    the nearest speed that has one; where it has none at all, the mission's)."""
+
+    speeds: jnp.ndarray  # (n_sched,) [m/s]
+    climb: jnp.ndarray  # (n_cfg, n_sched) largest climb rate [m/s]
+    descent: jnp.ndarray  # (n_cfg, n_sched) largest descent rate [m/s]
+    speed_max: jnp.ndarray  # (n_cfg,) fastest speed with margin [m/s]
+    descent_speed: jnp.ndarray  # (n_cfg,) speed a divert descends at [m/s]
+    descent_rate: jnp.ndarray  # (n_cfg,) rate it descends at there [m/s]
 
 
 class GuidanceState(NamedTuple):
@@ -121,27 +135,51 @@ def _stop_first(gp: GuidanceParams, h, vx):
     return jnp.maximum(h, 1.0) * gp.accel / jnp.maximum(jnp.abs(vx), 1e-3)
 
 
-def _divert(gp: GuidanceParams, gs: GuidanceState, x, h, vx):
-    m = gp.mission
-    speed = jnp.max(m.speed)
+def unlimited(speeds, n_cfg: int) -> EnvelopeLimits:
+    """No envelope limits: the mission's speeds and rates everywhere (a hover mission, a test)."""
+    inf = jnp.full((n_cfg, jnp.shape(speeds)[0]), jnp.inf)
+    return EnvelopeLimits(jnp.asarray(speeds), inf, inf, inf[:, 0], inf[:, 0], inf[:, 0])
+
+
+def envelope_at(env: EnvelopeLimits, config, v):
+    """(largest climb, largest descent) [m/s] of configuration `config` at speed v [m/s]: the
+    smaller of the two scheduled speeds around it (the envelope is known only there)."""
+    n = env.speeds.shape[0]
+    v = jnp.abs(v)
+    i = jnp.clip(jnp.searchsorted(env.speeds, v, side="right", method="compare_all") - 1, 0, n - 1)
+    j = jnp.where(v > env.speeds[i], jnp.minimum(i + 1, n - 1), i)
+    return (jnp.minimum(env.climb[config, i], env.climb[config, j]),
+            jnp.minimum(env.descent[config, i], env.descent[config, j]))
+
+
+def _divert(gp: GuidanceParams, gs: GuidanceState, x, h, vx, config):
+    """En route at the fastest speed the configuration has margin at; before the descent, slow
+    to the speed it descends at with margin, then descend there at its rate."""
+    m, env = gp.mission, gp.envelope
+    speed = jnp.minimum(jnp.max(m.speed), env.speed_max[config])
+    v_down = jnp.minimum(speed, env.descent_speed[config])
     d = gs.x_goal - x
     h_low = m.h[0]
-    rate = jnp.max(m.rate)
+    rate = jnp.minimum(jnp.max(m.rate), env.descent_rate[config])
     brake = BRAKE_FRACTION * gp.accel
-    descend = jnp.abs(d) <= descent_distance(speed, h - h_low, rate, brake)
+    start = descent_distance(v_down, h - h_low, rate, brake)
+    descend = jnp.abs(d) <= start
+    # slowing to the descent speed at `brake` over the distance left before the descent
+    v_route = jnp.minimum(speed, jnp.sqrt(v_down * v_down + 2.0 * brake * jnp.maximum(jnp.abs(d) - start, 0.0)))
     h_goal = jnp.where(descend, h_low, gs.h_hold)
     final = (jnp.abs(d) < 3.0) & (jnp.abs(vx) < 0.5) & (h <= h_low + 1.0)
-    sink = approach(h_goal - h, rate, 0.5 * gp.vert_accel, gp.k_alt)
+    sink = approach(h_goal - h, rate, BRAKE_FRACTION * gp.vert_accel, gp.k_alt)  # the nominal descent's capture
     climb_t = jnp.where(final, -gp.touchdown_rate, jnp.maximum(sink, -_low_speed_rate(gp, rate, vx)))
-    return approach(d, speed, brake, gp.k_pos), climb_t
+    return approach(d, v_route, brake, gp.k_pos), climb_t
 
 
-def guidance_step(gp: GuidanceParams, gs: GuidanceState, x, h, vx, climb, t, dt, new_mode, contact):
+def guidance_step(gp: GuidanceParams, gs: GuidanceState, x, h, vx, climb, t, dt, new_mode, contact, config=0):
     """One guidance update.
 
     x [m] along-track position, h [m] height, vx [m/s] forward speed, climb [m/s]; new_mode:
-    the mitigation asked by the faults detected so far; contact: ground contact this step.
-    Returns (GuidanceState, Reference).
+    the mitigation asked by the faults detected so far; contact: ground contact this step;
+    config: the gain set flying (sim_jax.controller.configuration), whose envelope a divert and
+    a land-now keep to. Returns (GuidanceState, Reference).
     """
     m = gp.mission
     mode = jnp.maximum(gs.mode, new_mode)
@@ -151,10 +189,15 @@ def guidance_step(gp: GuidanceParams, gs: GuidanceState, x, h, vx, climb, t, dt,
     gs = gs._replace(mode=mode, x_goal=x_goal, h_hold=h_hold)
 
     vx_n, climb_n, seg_done, phase_n = _nominal(gp, gs, x, h, vx, climb, t, contact)
-    vx_d, climb_d = _divert(gp, gs, x, h, vx)
+    vx_d, climb_d = _divert(gp, gs, x, h, vx, config)
+    up, down = envelope_at(gp.envelope, config, gs.vx_cmd)
     land_rate = jnp.minimum(jnp.where(h > 10.0, gp.emergency_rate, gp.touchdown_rate), _stop_first(gp, h, vx))
+    land_rate = jnp.minimum(land_rate, jnp.maximum(down, gp.touchdown_rate))
     vx_t = jnp.select([mode == DIVERT, mode == LAND_NOW], [vx_d, 0.0], vx_n)
-    climb_t = jnp.select([mode == DIVERT, mode == LAND_NOW], [climb_d, -land_rate], climb_n)
+    # off the plan, the climb reference keeps inside the envelope at the speed commanded
+    # (a touchdown's last metres excepted: the ground is reached at the touchdown rate)
+    off_plan = jnp.clip(jnp.where(mode == DIVERT, climb_d, -land_rate), -jnp.maximum(down, gp.touchdown_rate), up)
+    climb_t = jnp.where(mode == CONTINUE, climb_n, off_plan)
     phase = jnp.select(
         [mode == DIVERT, mode == LAND_NOW], [PHASE_CODE["divert"], PHASE_CODE["emergency_landing"]], phase_n
     )

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 from sim_jax import atmosphere, controller, guidance, metrics, transmission
 from sim_jax import hazard as hz
 from sim_jax.airframe import body_to_ned
-from sim_jax.faults import Component, Effect, FaultSet, active, detected_effect, scale
+from sim_jax.faults import Component, Effect, FaultSet, active, detected_effect, detected_scale, scale
 from sim_jax.electric_powertrain import ElectricParams, ElectricState, electric_step
 from sim_jax.hybrid_powertrain import HybridParams, HybridState, hybrid_step
 from sim_jax.powertrain import PowerOut
@@ -165,6 +165,16 @@ def unloaded_drives(dcfg: transmission.DrivetrainConfig, f: FaultSet, t) -> jnp.
     return ~jnp.any(_rotor_paths(dcfg, f, t), axis=0)
 
 
+def _torque_capacity(dcfg: transmission.DrivetrainConfig, f: FaultSet, t) -> jnp.ndarray:
+    """(n_rotors,) torque fraction each rotor's drive is known to have left (detected low_torque
+    faults) where each rotor has its own drive; 1 on shafted drivetrains, whose rotors share
+    every drive's torque."""
+    n_r = len(dcfg.rotor_nodes)
+    if not dcfg.per_rotor:
+        return jnp.ones(n_r)
+    return detected_scale(f, Component.MOTOR, Effect.LOW_TORQUE, n_r, t)
+
+
 def _mitigation(p: VehicleParams, f: FaultSet, t, config):
     """Mitigation asked by the faults detected by time t (max over detected events) and by the
     gain set flying the vehicle (a degraded configuration may ask for more)."""
@@ -230,11 +240,11 @@ def step(cfg: VehicleConfig, p: VehicleParams, s: VehicleState, f: FaultSet):
 
     with jax.named_scope("guidance"):
         gs, ref = guidance.guidance_step(p.guidance, s.guid, m.body.pos[0], h, v_ned[0], -v_ned[2], t, dt,
-                                         _mitigation(p, f, t, config), contact)
+                                         _mitigation(p, f, t, config), contact, config)
     with jax.named_scope("controller"):
         thrust = THRUST_CONTROLS[cfg.thrust_control]
         integ, command, _ = controller.control_law(p.control, s.integ, m, thrust.feedback(m, rotor_nodes, s.power),
-                                                   ref.vx, ref.climb, dt, config)
+                                                   ref.vx, ref.climb, dt, config, _torque_capacity(dcfg, f, t))
         collective, omega_ref = thrust.rotor_inputs(p.control, command, dp.omega_nominal)
     label = transmission.group_labels(dcfg, transmission.link_intact(dcfg, f, t))
     reach = transmission.group_matrix(label)

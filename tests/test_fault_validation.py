@@ -43,6 +43,9 @@ def test_cross_shaft_break_isolates_one_pair(hover_sim):
 
 
 def test_rotor_shaft_break_loses_the_quadrotor(hover_sim):
+    """An unpowered rotor loses the quadrotor (paper section III.C): within seconds it is on the
+    ground or past the upset attitude (the branch then ends where it turned over)."""
     df = _fly(hover_sim, "rshaft1.shaft_break@10")
     assert df["rotor_speed_1"].min() / df["rotor_speed_1"].iloc[0] < 0.8
-    assert df["altitude"].iloc[-1] < 0.5 and df["t"].iloc[-1] < 40  # down within seconds
+    upset = np.degrees(df[["phi", "theta"]].abs().to_numpy().max()) > 60.0
+    assert (df["altitude"].iloc[-1] < 0.5 or upset) and df["t"].iloc[-1] < 40

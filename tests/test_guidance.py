@@ -17,7 +17,8 @@ def _params() -> guidance.GuidanceParams:
     return guidance.GuidanceParams(
         mission, accel=jnp.float32(0.5), vert_accel=jnp.float32(0.5), k_pos=jnp.float32(0.3),
         k_alt=jnp.float32(0.3), emergency_rate=jnp.float32(2.54), touchdown_rate=jnp.float32(0.76),
-        mitigation_of_effect=jnp.zeros(max(Effect) + 1, jnp.int32), mitigation_of_config=jnp.zeros(1, jnp.int32))
+        mitigation_of_effect=jnp.zeros(max(Effect) + 1, jnp.int32), mitigation_of_config=jnp.zeros(1, jnp.int32),
+        envelope=guidance.unlimited(jnp.array([0.0, 50.0]), 1))
 
 
 @pytest.mark.parametrize("h0,v0", [(60.0, 40.0), (150.0, 50.0), (20.0, 15.0)])

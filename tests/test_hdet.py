@@ -142,7 +142,7 @@ def test_rotor_shaft_break_class_depends_on_the_wind(hover_sim, tmp_path):
     calm, windy = hit.iloc[0], hit.iloc[-1]
     assert calm.wind < 6.0 and windy.wind > 12.0
     assert severity.index(calm.outcome) > severity.index(windy.outcome)
-    assert calm.max_altitude_loss > windy.max_altitude_loss
+    assert calm.max_attitude > windy.max_attitude
     flips = table(out, "sample_flips.parquet")
     assert set(flips.outcome) == set(hit.outcome) and flips.fault_path.map(len).eq(1).all()
 

@@ -34,7 +34,7 @@ def _pooled(sim, states, t0, faults, save):
 
 
 def test_recorded_and_nominal_rows_save_what_the_pool_saves(hover_sim):
-    specs = [[], ["motor1.no_torque@12.3"], ["rshaft2.shaft_break@20"]]
+    specs = [[], ["motor1.no_torque@12.3"], ["rshaft2.shaft_break@20", "rshaft3.shaft_break@20"]]
     args = _rows(hover_sim, specs)
     final, saved = _pooled(hover_sim, *args)
     recorded = hover_sim.run(*args, record=np.ones(3, bool))

@@ -10,6 +10,7 @@ import numpy as np
 
 from sim_jax import atmosphere, guidance, mission
 from sim_jax.airframe import AirframeParams, RigidBody
+from sim_jax.allocation import AllocationParams
 from sim_jax.controller import ControlParams
 from sim_jax.faults import Effect
 from sim_jax import battery as bt
@@ -30,7 +31,8 @@ from sim_jax.trim import RpmLoop, TrimPoint, TrimSetup, guess_from, nominal_setu
 from sim_jax.vehicle import VehicleConfig, VehicleParams, VehicleState
 from vehicles.common import VehicleSpec
 from vehicles.configurations import MITIGATION as CONFIG_MITIGATION
-from vehicles.configurations import Design, design_all
+from vehicles.configurations import MAX_DEV_STATE, PSI, Design, design_all
+from vehicles.envelope import Envelope, envelope
 
 SCHEDULE_FRACTIONS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.12)  # of the cruise speed
 COLLECTIVE_RANGE = (np.radians(-5.0), np.radians(35.0))  # [rad] commanded blade pitch
@@ -39,6 +41,7 @@ COLLECTIVE_RANGE = (np.radians(-5.0), np.radians(35.0))  # [rad] commanded blade
 # speed feedback pulls towards the level trim), which needs ~60 m of climb error; 30 m left a
 # 1.3 m/s shortfall
 CLIMB_INTEGRATOR_LIMIT = {"collective": 30.0, "rpm": 100.0}
+NO_TORQUE_LIMIT = 1e30  # [N m] the allocator's torque limit of a rotor that has none of its own
 
 # Mitigation after a detected fault, per effect (sim_jax.guidance codes): efficiency losses are
 # flown on; a lost or degraded power path leaves the vehicle one failure from a catastrophe, so
@@ -274,7 +277,22 @@ def control_params(s: VehicleSpec) -> ControlParams:
         # trim collective while it spins down (flat pitch would push it down: twist -12 deg)
         rotor_off=np.array([[i in d.off and s.thrust_control == "rpm" for i in range(s.n_rotors)] for d in ds]),
         fixed_pitch=np.full(s.n_rotors, fixed_pitch(s) if s.thrust_control == "rpm" else 0.0),
+        allocation=_allocation(s, ds),
+        # the design's largest acceptable heading deviation, none once yaw is given up
+        heading_linear=np.array([0.0 if d.strategy == "yaw given up" else MAX_DEV_STATE[PSI] for d in ds]),
     )
+
+
+def _allocation(s: VehicleSpec, ds: tuple[Design, ...]) -> AllocationParams:
+    """The allocator's tables of every configuration, stacked. On a shafted drivetrain every
+    motor's torque reaches every rotor still joined to it: the limit is on their sum, which the
+    drives' own torque limit keeps, and there is no per-rotor torque bound (NO_TORQUE_LIMIT: finite,
+    as the controller blends the tables and 0 x inf is not a number)."""
+    table = {f: np.array([[getattr(a, f) for a in d.allocation] for d in ds], np.float64)
+             for f in AllocationParams._fields[:-1]}
+    if s.drivetrain != "independent":
+        table["torque_limit"] = np.full_like(table["torque_limit"], NO_TORQUE_LIMIT)
+    return AllocationParams(**table, acting=np.array([d.allocation[0].acting for d in ds]))
 
 
 def mission_arrays(s: VehicleSpec, name: str) -> mission.MissionArrays:
@@ -304,7 +322,39 @@ def guidance_params(s: VehicleSpec, mission_name: str) -> guidance.GuidanceParam
         mitigation_of_effect=table,
         mitigation_of_config=np.array([0 if mission_name.startswith("hover:") else CONFIG_MITIGATION[d.strategy]
                                        for d in designs(s)], np.int32),
+        # a hover mission holds the hover after any fault: no envelope is flown (nor computed)
+        envelope=(guidance.unlimited(np.array([tp.speed for tp in trim_schedule(s)]), len(designs(s)))
+                  if mission_name.startswith("hover:") else envelope_limits(s)),
     )
+
+
+@lru_cache(maxsize=16)
+def envelopes(s: VehicleSpec) -> tuple[Envelope, ...]:
+    """The degraded flight envelope of every configuration (vehicles.envelope)."""
+    cfg, pp = drivetrain_config(s), plant_params(s)
+    return tuple(envelope(d, d.setups, cfg, pp, _rho(s), command_range(s), partial(rotor_torque_limit, s),
+                          s.omega_nominal, s.climb_rate, s.descent_rate) for d in designs(s))
+
+
+def envelope_limits(s: VehicleSpec) -> guidance.EnvelopeLimits:
+    """The envelopes as the guidance flies them (sim_jax.guidance.EnvelopeLimits): at a speed
+    without margin, the nearest speed's limits; a configuration with none anywhere, no limits."""
+    envs = envelopes(s)
+    speeds = envs[0].speeds
+    n_c, n_s = len(envs), speeds.size
+    climb, descent = np.full((n_c, n_s), np.inf), np.full((n_c, n_s), np.inf)
+    speed_max, down_speed, down_rate = np.full(n_c, np.inf), np.full(n_c, np.inf), np.full(n_c, np.inf)
+    for c, e in enumerate(envs):
+        ok = np.flatnonzero(e.level)
+        if ok.size == 0:
+            continue
+        nearest = ok[np.argmin(np.abs(speeds[:, None] - speeds[ok][None, :]), axis=1)]
+        climb[c], descent[c] = e.climb[nearest], e.descent[nearest]
+        speed_max[c] = speeds[ok[-1]]
+        enough = ok[e.descent[ok] >= s.descent_rate]
+        j = enough[-1] if enough.size else ok[np.flatnonzero(e.descent[ok] == e.descent[ok].max())[-1]]
+        down_speed[c], down_rate[c] = speeds[j], e.descent[j]
+    return guidance.EnvelopeLimits(speeds, climb, descent, speed_max, down_speed, down_rate)
 
 
 def drive_params(s: VehicleSpec) -> ed.DriveParams:

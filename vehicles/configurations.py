@@ -26,11 +26,15 @@ configuration (divert, or land now once yaw is lost) joins the fault's own in th
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
+
 import numpy as np
 
 from sim_jax import guidance
+from sim_jax.allocation import YAW
 from sim_jax.lqi import closed_loop_poles, lqi_gain
 from sim_jax.trim import YAW_RESIDUAL, TrimPoint, TrimSetup, guess_from, trim_level
+from vehicles.envelope import acting_rotors, rotor_effectiveness
 
 # LQI weights by Bryson's rule: largest acceptable deviation of each regulated quantity.
 MAX_DEV_STATE = (1.0, 1.0, 0.5, 0.3, 0.3, 0.3, 0.1, 0.1, 0.1, 3.0)  # u v w [m/s] p q r [rad/s] phi theta psi [rad] y [m]
@@ -41,6 +45,7 @@ TRIM_TOLERANCE = 1e-6  # accepted force and moment residual of a trim [-]
 WINDMILL_SPEED = 1.0  # [rad/s] a freewheeling rotor slower than this in trim is taken as stopped
 MIN_AUTHORITY = 0.005  # smallest accepted authority() [-]: below it the LQI needs gains >200x larger on the weak combination
 PSI, R_RATE = 8, 5  # indices of heading and yaw rate in the regulated state
+RCOND = 1e-3  # pseudo-inverse cut of the allocation's effectiveness (rows of unit norm) [-]
 
 MITIGATION = {"nominal": guidance.CONTINUE, "rotor out": guidance.DIVERT, "opposite off": guidance.DIVERT,
               "yaw given up": guidance.LAND_NOW, "untrimmable": guidance.LAND_NOW}
@@ -56,10 +61,40 @@ class Design:
     points: tuple[TrimPoint, ...]  # trim at each scheduled speed
     gains: tuple[np.ndarray, ...]  # (n_u, n_x + 4) at each scheduled speed
     poles: tuple[np.ndarray, ...]  # closed-loop poles of the design model at each speed [1/s]
+    allocation: tuple["AllocationPoint", ...]  # the allocator's tables at each speed
+    setups: tuple[TrimSetup, ...]  # how the trim at each speed was set up (none: no strategy trims)
 
     @property
     def label(self) -> str:
         return "intact" if self.lost is None else f"rotor {self.lost + 1} lost: {self.strategy}"
+
+
+class AllocationPoint(NamedTuple):
+    """What sim_jax.allocation needs at one trim (sim_jax.allocation.AllocationParams)."""
+
+    effect: np.ndarray  # (4, n_r)
+    inverse: np.ndarray  # (n_r, 4)
+    command: np.ndarray  # (n_r,) trim rotor commands
+    torque: np.ndarray  # (n_r,) [N m]
+    torque_slope: np.ndarray  # (n_r,) [N m per command unit]
+    torque_limit: np.ndarray  # (n_r,) [N m]
+    acting: np.ndarray  # (n_r,) bool
+
+
+def allocation_point(tp: TrimPoint, st: TrimSetup, yaw: bool, torque_limit) -> AllocationPoint:
+    """The rotors' effectiveness on heave, roll, pitch and yaw per unit rotor command at the trim
+    (rows scaled to unit norm; yaw zero once given up; zero columns for rotors not driven) and
+    its pseudo-inverse, the trim commands and the torque bounds' terms."""
+    e = rotor_effectiveness(tp, st, 1.0)  # each row is scaled to unit norm: its units cancel
+    acting = acting_rotors(st)
+    if not yaw:
+        e[YAW] = 0.0
+    norm = np.linalg.norm(e, axis=1, keepdims=True)
+    e = np.where(norm > 0.0, e / np.where(norm > 0.0, norm, 1.0), 0.0)
+    speed = np.asarray(tp.mech.omega)[: len(st.on)]
+    return AllocationPoint(e, np.linalg.pinv(e, rcond=RCOND), np.asarray(st.mixer) @ tp.controls,
+                           np.asarray(tp.rotor_torque), np.asarray(tp.torque_slope),
+                           np.asarray(torque_limit(speed), float), acting)
 
 
 def opposite(i: int, n: int) -> int:
@@ -150,7 +185,7 @@ def _attempt(ctx, lost: int | None, strategy: str, off: tuple[int, ...], yaw: bo
     """The design of one strategy, or None where a trim or its closed loop fails."""
     cfg, pp, base, rho, speeds, cmd_range, control, torque_limit = ctx
     n_r = len(base.on)
-    points, gains, poles = [], [], []
+    points, gains, poles, alloc, setups = [], [], [], [], []
     for j, v in enumerate(speeds):
         ref = nominal[j] if nominal is not None else None
         st = _setup(base, n_r, off, yaw, ref.controls if ref is not None else np.zeros(np.shape(base.mixer)[1]), lost)
@@ -179,7 +214,17 @@ def _attempt(ctx, lost: int | None, strategy: str, off: tuple[int, ...], yaw: bo
         points.append(tp)
         gains.append(k)
         poles.append(pl)
-    return Design(lost, strategy, off, tuple(points), tuple(gains), tuple(poles))
+        alloc.append(allocation_point(tp, st, yaw, torque_limit))
+        setups.append(st)
+    return Design(lost, strategy, off, tuple(points), tuple(gains), tuple(poles), tuple(alloc), tuple(setups))
+
+
+def _untrimmable(intact: Design, i: int) -> Design:
+    """Rotor i lost where no strategy trims: the intact gains fly on, the allocator without it."""
+    gone = [a._replace(effect=a.effect * (np.arange(a.acting.size) != i)[None, :],
+                       acting=a.acting & (np.arange(a.acting.size) != i)) for a in intact.allocation]
+    gone = [a._replace(inverse=np.linalg.pinv(a.effect, rcond=RCOND)) for a in gone]
+    return Design(i, "untrimmable", (i,), intact.points, intact.gains, intact.poles, tuple(gone), ())
 
 
 def design_all(cfg, pp, base: TrimSetup, rho: float, speeds: tuple[float, ...], cmd_range: tuple[float, float],
@@ -203,6 +248,6 @@ def design_all(cfg, pp, base: TrimSetup, rho: float, speeds: tuple[float, ...], 
             found = _attempt(ctx, i, strategy, off, yaw, intact.points)
             if found is not None:
                 break
-        out.append(found or Design(i, "untrimmable", (i,), intact.points, intact.gains, intact.poles))
+        out.append(found or _untrimmable(intact, i))
     return tuple(out)
 

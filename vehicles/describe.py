@@ -94,14 +94,30 @@ def _number(value):
     return value if isinstance(value, int) else float(value)  # bool is an int: kept as 0/1
 
 
-def manifest_entries(s: VehicleSpec, power) -> dict:
-    """Manifest entries (det.engine) of a vehicle and its powertrain params: its numbers, and
-    its electric drive's efficiency map where it has electric drives."""
+def manifest_entries(s: VehicleSpec, power, envelope: bool = True) -> dict:
+    """Manifest entries (det.engine) of a vehicle and its powertrain params: its numbers, its
+    electric drive's efficiency map where it has electric drives, and (envelope) the degraded
+    flight envelope of each of its configurations."""
     drive = getattr(getattr(power, "elec", power), "drive", None)
     out: dict = {"vehicle_params": spec_params(s)}
     if drive is not None:
         out["motor_efficiency_map"] = motor_efficiency_map(drive)
+    if envelope:
+        out["flight_envelope"] = envelope_entries(s)
     return out
+
+
+def envelope_entries(s: VehicleSpec) -> list[dict]:
+    """One entry per configuration (vehicles.envelope): label, mitigation strategy, and per
+    scheduled speed whether level flight has margin, the largest climb and descent rates that
+    do and the margin that limits each (docs/report.md)."""
+    return [
+        {"configuration": d.label, "strategy": d.strategy, "speed_m_s": np.round(e.speeds, 3).tolist(),
+         "level": [bool(v) for v in e.level], "climb_m_s": np.round(e.climb, 3).tolist(),
+         "descent_m_s": np.round(e.descent, 3).tolist(), "level_limit": list(e.level_limit),
+         "climb_limit": list(e.climb_limit), "descent_limit": list(e.descent_limit)}
+        for d, e in zip(build.designs(s), build.envelopes(s))
+    ]
 
 
 _efficiency = jax.jit(em.efficiency)  # one compiled program, not one per operation (~1 s)

@@ -1,0 +1,100 @@
+"""The degraded flight envelope (vehicles.envelope) and how the divert flies inside it
+(sim_jax.guidance): the variable-RPM octocopter with rotor 1 lost trims level at every speed,
+but its level-flight gains do not hold a descent at cruise speed (a pole at +2 1/s), so its
+divert slows before it descends."""
+
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from sim_jax import guidance
+from sim_jax.faults import Effect
+from sim_jax.lqi import closed_loop_poles
+from sim_jax.mission import Kind
+from sim_jax.trim import guess_from, trim_level
+from vehicles import build, envelope, registry
+
+
+@pytest.fixture(scope="module")
+def octo():
+    s = registry.spec("octo_vrpm")
+    ds = build.designs(s)
+    args = (build.drivetrain_config(s), build.plant_params(s), build._rho(s), build.command_range(s),
+            partial(build.rotor_torque_limit, s), s.omega_nominal, s.climb_rate, s.descent_rate)
+    return s, ds, {i: envelope.envelope(ds[i], ds[i].setups, *args) for i in (0, 1)}
+
+
+def test_the_intact_octocopter_flies_level_with_margin_at_every_speed(octo):
+    _, _, env = octo
+    assert env[0].level.all()
+    assert np.all(env[0].climb >= 0.25 * 4.572 - 1e-9) and np.all(env[0].descent >= 0.25 * 4.572 - 1e-9)
+
+
+def test_rotor_one_lost_cannot_descend_at_cruise_speed_on_its_level_gains(octo):
+    """The envelope's reason, checked on its own: the trim of a 2 m/s descent at cruise speed
+    converges with every command in range, but the scheduled (level) gains leave a right-half-
+    plane pole; at 30 m/s the mission's descent rate is inside the envelope."""
+    s, ds, env = octo
+    d, e = ds[1], env[1]
+    cruise = int(np.argmin(np.abs(e.speeds - s.cruise_speed)))
+    assert e.level.all()
+    assert e.descent[cruise] < 0.25 * s.descent_rate + 1e-9 and e.descent_limit[cruise] == "stability"
+    tp = trim_level(build.drivetrain_config(s), build.plant_params(s), d.setups[cruise]._replace(cmd_range=None),
+                    build._rho(s), e.speeds[cruise], guess_from(d.points[cruise]), climb=-2.0)
+    assert tp.force_residual < 1e-6 and tp.moment_residual < 1e-6
+    assert np.max(closed_loop_poles(tp.a, tp.b, tp.c, d.gains[cruise]).real) > 0.5
+    slow = int(np.argmin(np.abs(e.speeds - 30.2)))
+    assert e.descent[slow] >= s.descent_rate
+
+
+def test_a_trim_past_the_command_margin_is_judged_so(octo):
+    """The margins are checked in their order: the intact hover has them all; the same trim
+    judged against a range whose top is 2 % above its largest command fails 'command'."""
+    s, ds, _ = octo
+    d = ds[0]
+    tp, st = d.points[0], d.setups[0]
+    limit = partial(build.rotor_torque_limit, s)
+    lo, hi = build.command_range(s)
+    assert envelope.judge(tp, st, d.gains[0], True, (lo, hi), limit, s.omega_nominal) == "ok"
+    top = float(np.max(np.asarray(st.mixer) @ tp.controls)) + 0.02 * (hi - lo)
+    assert envelope.judge(tp, st, d.gains[0], True, (lo, top), limit, s.omega_nominal) == "command"
+
+
+def test_the_divert_slows_to_the_envelope_descent_speed_before_descending():
+    """A reference follower: an envelope allowing the descent only at 30 m/s or slower; the
+    divert from cruise at 50 m/s reaches 30 m/s before its height falls, never descends faster
+    than the envelope allows at its speed, and stops over the vertiport."""
+    s = registry.spec("quad_electric")
+    mission = build.mission_arrays(s, "ndarc")
+    speeds = jnp.array([0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 56.0])
+    down = jnp.array([[2.5, 4.6, 4.6, 4.6, 1.1, 0.0, 0.0]])
+    env = guidance.EnvelopeLimits(speeds, jnp.full((1, 7), 4.6), down, jnp.array([56.0]), jnp.array([30.0]),
+                                  jnp.array([4.6]))
+    gp = guidance.GuidanceParams(
+        mission, accel=jnp.float32(0.5), vert_accel=jnp.float32(0.5), k_pos=jnp.float32(0.3),
+        k_alt=jnp.float32(0.3), emergency_rate=jnp.float32(2.54), touchdown_rate=jnp.float32(0.76),
+        mitigation_of_effect=jnp.zeros(max(Effect) + 1, jnp.int32), mitigation_of_config=jnp.zeros(1, jnp.int32),
+        envelope=env)
+    seg = int(np.flatnonzero(np.asarray(mission.kind) == Kind.CRUISE)[0])
+    x0, h0, dt = 30000.0, float(mission.h[seg]), 0.5
+    gs0 = guidance.initial_guidance(h0)._replace(seg=jnp.int32(seg), vx_cmd=jnp.float32(50.0))
+
+    def step(carry, k):
+        gs, x, h = carry
+        gs, ref = guidance.guidance_step(gp, gs, x, h, gs.vx_cmd, gs.climb_cmd, k * dt, dt,
+                                         jnp.int32(guidance.DIVERT), False, 0)
+        return (gs, x + ref.vx * dt, h + ref.climb * dt), (x, h, ref.vx, ref.climb)
+
+    init = (gs0, jnp.float32(x0), jnp.float32(h0))
+    _, (x, h, vx, climb) = jax.jit(lambda c: jax.lax.scan(step, c, jnp.arange(8000, dtype=jnp.float32)))(init)
+    x, h, vx, climb = map(np.asarray, (x, h, vx, climb))
+    sinking = climb < -0.05
+    assert sinking.any()
+    assert np.all(vx[sinking] <= 30.0 + 1e-3), "descended faster than the envelope's descent speed"
+    lim = np.interp(vx, np.asarray(speeds), np.asarray(down[0]))
+    assert np.all(-climb[sinking & (h > 20.0)] <= np.maximum(lim[sinking & (h > 20.0)], 0.76) + 1e-3)
+    ports = np.asarray(mission.vertiports)
+    assert np.min(np.abs(ports - x[-1])) < 5.0 and abs(vx[-1]) < 0.5

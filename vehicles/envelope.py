@@ -1,0 +1,164 @@
+"""The degraded flight envelope of each rotor-out configuration: at which speeds and climb or
+descent rates it flies steadily with margin.
+
+At every scheduled speed, the configuration's level trim (its design point) and trims climbing
+and descending at fractions of the mission's rates, searched outwards from level flight until
+the first one that fails, are each judged by four margins:
+
+1. ``trim``: the trim converges (force and moment residual below the design's tolerance);
+2. ``command``: every running rotor's command inside the middle 90 % of its range (the issue's
+   margin; Vahana's allocation also keeps rotor thrust within ~1.4 x the hover average);
+3. ``torque``: every running rotor's shaft torque within 90 % of its drive's limit, both ways
+   (a variable-RPM rotor in a descent is braked by its motor: past the limit it runs away);
+4. ``moment``: from the trim, the running rotors can still give ROLL_PITCH_MARGIN of roll and
+   pitch acceleration both ways (and YAW_MARGIN of yaw where the configuration keeps yaw),
+   inside the command range;
+5. ``stability``: the configuration's gains at that speed, designed in level flight,
+   stabilise the linearisation there. The schedule has no climb axis, so this is what stops
+   a divert descending where the level-flight gains no longer hold (octo_vrpm with a rotor
+   lost descends at 50 m/s with a pole at +2.5 1/s).
+
+What is recorded per speed: whether level flight has margin, the largest climb and descent
+rate that do, and the first failing margin each way (the report's figure). The divert and the
+land-now fly inside it (sim_jax.guidance); the nominal mission is flown as planned.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from sim_jax.lqi import closed_loop_poles
+from sim_jax.trim import TrimPoint, TrimSetup, guess_from, trim_level
+
+RANGE_MARGIN = 0.9  # share of the command range and of the torque limit a trim may use [-]
+# EST: the LQI's largest acceptable attitude deviation (0.1 rad, Bryson's rule in
+# vehicles.configurations) corrected within ~1 s needs 2 x 0.1 / 1^2 = 0.2 rad/s^2; heading,
+# last in the allocator's priorities, the same 0.1 rad within ~4.5 s: 0.01 rad/s^2 (rotor torque
+# reaction is a weak yaw control: the intact octocopter has 0.07-0.13 rad/s^2)
+ROLL_PITCH_MARGIN = 0.2  # [rad/s^2]
+YAW_MARGIN = 0.01  # [rad/s^2]
+STABLE = 1e-3  # [1/s] largest real part of a closed-loop pole taken as stable (neutral modes: unregulated position, a stopped rotor's speed integrator)
+CLIMB_FRACTIONS = (0.25, 0.5, 1.0, 1.5)  # of the mission's climb (descent) rate, searched outwards
+TRIM_TOLERANCE = 1e-6  # as vehicles.configurations
+AXIS_ROWS = (2, 3, 4, 5)  # heave, roll, pitch, yaw accelerations (w, p, q, r dot) in the regulated state
+MARGINS = ("ok", "trim", "command", "torque", "moment", "stability", "no strategy")
+
+
+class Envelope(NamedTuple):
+    """One configuration's envelope at the scheduled speeds."""
+
+    speeds: np.ndarray  # (n,) [m/s]
+    level: np.ndarray  # (n,) bool: level flight with margin
+    climb: np.ndarray  # (n,) largest climb rate with margin [m/s] (0 where only level flight, or none)
+    descent: np.ndarray  # (n,) largest descent rate with margin [m/s]
+    climb_limit: tuple[str, ...]  # (n,) the margin that stopped the climb search (MARGINS; "ok": none did)
+    descent_limit: tuple[str, ...]  # (n,) likewise for the descent
+    level_limit: tuple[str, ...]  # (n,) the margin level flight fails ("ok" where it has margin)
+
+
+def acting_rotors(st: TrimSetup) -> np.ndarray:
+    """(n_r,) bool: rotors driven and commanded by the configuration."""
+    acting = np.asarray(st.on) > 0
+    if np.shape(st.mixer)[1] == len(st.on):
+        acting &= np.asarray(st.free) > 0
+    return acting
+
+
+def rotor_effectiveness(tp: TrimPoint, st: TrimSetup, omega_nominal: float) -> np.ndarray:
+    """(4, n_r) heave [m/s^2], roll, pitch, yaw [rad/s^2] accelerations per unit rotor command at
+    the trim (collective [rad]: B through the mixer; rpm [speed over nominal]: the rotor-speed
+    columns of A times the nominal speed); zero columns for rotors not driven."""
+    n_r = len(st.on)
+    acting = acting_rotors(st)
+    rows = list(AXIS_ROWS)
+    if st.rpm is None:
+        e = tp.b[rows] @ np.linalg.pinv(np.asarray(st.mixer))
+    else:
+        base = tp.a.shape[0] - 2 * n_r
+        e = tp.a[np.ix_(rows, base + np.arange(n_r))] * omega_nominal
+    return e * acting[None, :]
+
+
+def _moment_room(e: np.ndarray, c: np.ndarray, lo: float, hi: float, axis: int) -> float:
+    """Smallest of the + and - accelerations about `axis` [rad/s^2] the acting rotors give from
+    commands c inside [lo, hi], along the minimum-norm command direction of that axis alone."""
+    p = np.linalg.pinv(e, rcond=1e-6)[:, axis]
+    moving = np.abs(p) > 1e-12
+    if not np.any(moving):
+        return 0.0
+    up = np.where(p > 0, (hi - c) / np.where(moving, p, 1.0), (lo - c) / np.where(moving, p, 1.0))
+    down = np.where(p > 0, (c - lo) / np.where(moving, p, 1.0), (c - hi) / np.where(moving, p, 1.0))
+    return float(max(0.0, min(np.min(up[moving]), np.min(down[moving]))))
+
+
+def judge(tp: TrimPoint, st: TrimSetup, gain: np.ndarray, yaw: bool, cmd_range: tuple[float, float],
+          torque_limit, omega_nominal: float) -> str:
+    """The first margin (MARGINS) a trim fails, "ok" where it has them all."""
+    if not (tp.force_residual < TRIM_TOLERANCE and tp.moment_residual < TRIM_TOLERANCE):
+        return "trim"
+    n_r = len(st.on)
+    running = np.asarray(st.on) > 0
+    lo, hi = cmd_range
+    pad = 0.5 * (1.0 - RANGE_MARGIN) * (hi - lo)
+    c = np.asarray(st.mixer) @ tp.controls
+    if np.any((c[running] < lo + pad) | (c[running] > hi - pad)):
+        return "command"
+    limit = np.asarray(torque_limit(np.asarray(tp.mech.omega)[:n_r]), float)
+    if np.any(np.abs(tp.rotor_torque[running]) > RANGE_MARGIN * limit[running]):
+        return "torque"
+    e = rotor_effectiveness(tp, st, omega_nominal)
+    if not yaw:
+        e = e[:3]
+    need = (ROLL_PITCH_MARGIN, ROLL_PITCH_MARGIN) + ((YAW_MARGIN,) if yaw else ())
+    if any(_moment_room(e, c, lo, hi, 1 + k) < m for k, m in enumerate(need)):
+        return "moment"
+    if np.max(closed_loop_poles(tp.a, tp.b, tp.c, gain).real) > STABLE:
+        return "stability"
+    return "ok"
+
+
+def _search(trim, judge_at, tp0: TrimPoint, rates: tuple[float, ...]) -> tuple[float, str]:
+    """Largest of `rates` (increasing magnitude, one sign) whose trim has margin, continuing
+    from tp0; and the margin that stopped the search ("ok": none did)."""
+    best, guess = 0.0, guess_from(tp0)
+    for rate in rates:
+        tp = trim(rate, guess)
+        verdict = judge_at(tp)
+        if verdict != "ok":
+            return best, verdict
+        best, guess = abs(rate), guess_from(tp)
+    return best, "ok"
+
+
+def envelope(design, setups: tuple[TrimSetup, ...], cfg, pp, rho: float, cmd_range: tuple[float, float],
+             torque_limit, omega_nominal: float, climb_rate: float, descent_rate: float) -> Envelope:
+    """The envelope of one configuration (vehicles.configurations.Design, flown with `setups`
+    at its scheduled speeds; none for a configuration no strategy trims)."""
+    speeds = np.array([tp.speed for tp in design.points])
+    n = speeds.size
+    if not setups:
+        none = ("no strategy",) * n
+        return Envelope(speeds, np.zeros(n, bool), np.zeros(n), np.zeros(n), none, none, none)
+    yaw = design.strategy != "yaw given up"
+    level, climb, descent, c_lim, d_lim, l_lim = [], [], [], [], [], []
+    for tp0, st, k in zip(design.points, setups, design.gains):
+        def judge_at(tp, st=st, k=k):
+            return judge(tp, st, k, yaw, cmd_range, torque_limit, omega_nominal)
+
+        def trim(rate, guess, st=st._replace(cmd_range=None), v=tp0.speed):
+            # Newton from the level trim's allocation (min-norm steps keep close to it); the
+            # bounded re-allocation of the design's trims costs 5-10x as much
+            return trim_level(cfg, pp, st, rho, v, guess, climb=rate)
+
+        verdict = judge_at(tp0)
+        l_lim.append(verdict)
+        level.append(verdict == "ok")
+        if verdict != "ok":
+            climb.append(0.0), descent.append(0.0), c_lim.append(verdict), d_lim.append(verdict)
+            continue
+        up, why_up = _search(trim, judge_at, tp0, tuple(f * climb_rate for f in CLIMB_FRACTIONS))
+        down, why_down = _search(trim, judge_at, tp0, tuple(-f * descent_rate for f in CLIMB_FRACTIONS))
+        climb.append(up), descent.append(down), c_lim.append(why_up), d_lim.append(why_down)
+    return Envelope(speeds, np.array(level), np.array(climb), np.array(descent), tuple(c_lim), tuple(d_lim),
+                    tuple(l_lim))
