@@ -17,6 +17,9 @@ MITIGATIONS = ("continue", "divert", "land_now")
 BRAKE_FRACTION = 0.25  # planned decelerations (approach, descent profile) use this share of the limit, for margin
 LAND_BACK_DISTANCE = 150.0  # [m] EST: a divert this close to a vertiport, and low, lands back on it
 LAND_BACK_HEIGHT = 60.0  # [m] EST: ~200 ft, the height a rejected takeoff still lands back from
+LOW_SPEED_HEIGHT = 2.0  # [s] EST: a divert's floor above the low hover is 2 s of its speed (60 m at
+# 30 m/s): a rotor-out vehicle's climb-rate loop, holding a descent on its integrator, overshot
+# a capture at the low hover height by 15-20 m at 30 m/s and touched down at 25 m/s
 
 
 class GuidanceParams(NamedTuple):
@@ -166,7 +169,9 @@ def _divert(gp: GuidanceParams, gs: GuidanceState, x, h, vx, config):
     descend = jnp.abs(d) <= start
     # slowing to the descent speed at `brake` over the distance left before the descent
     v_route = jnp.minimum(speed, jnp.sqrt(v_down * v_down + 2.0 * brake * jnp.maximum(jnp.abs(d) - start, 0.0)))
-    h_goal = jnp.where(descend, h_low, gs.h_hold)
+    # not low and fast: the descent levels off LOW_SPEED_HEIGHT s of the speed commanded above
+    # the low hover height, which it reaches as it stops
+    h_goal = jnp.where(descend, h_low + LOW_SPEED_HEIGHT * jnp.abs(gs.vx_cmd), gs.h_hold)
     final = (jnp.abs(d) < 3.0) & (jnp.abs(vx) < 0.5) & (h <= h_low + 1.0)
     sink = approach(h_goal - h, rate, BRAKE_FRACTION * gp.vert_accel, gp.k_alt)  # the nominal descent's capture
     climb_t = jnp.where(final, -gp.touchdown_rate, jnp.maximum(sink, -_low_speed_rate(gp, rate, vx)))
