@@ -211,7 +211,7 @@ def test_refined_takeoff_on_the_real_quadrotor_matches_the_fine_grid(leg2, tmp_p
         return b[b.depth == 1].sort_values("t_branch"), man
 
     fine, fine_man = fly("fine", 16)
-    ref, man = fly("refined", 2, refine=True, refine_tolerance=0.05, refine_max_splits=3)
+    ref, man = fly("refined", 4, refine=True, refine_tolerance=0.05, refine_max_splits=2)
     severity = fine.outcome.map({o.name.lower(): int(o) for o in Outcome}).to_numpy()
     assert np.all(np.diff(severity) >= 0) and len(set(severity)) == 3  # height decides
     assert man["n_branches"] < fine_man["n_branches"] and man["refine"]["replaced"] > 0
