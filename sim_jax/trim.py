@@ -41,6 +41,7 @@ MAX_STEP = 1.0  # largest change of any unknown in one Newton step [rad or -]
 ALLOCATION_MARGIN = 0.03  # rotor command kept this far inside its range by the trim [rad or -]
 ALLOCATION_PULL = 3e-2  # weight of the commands' pull to mid-range against the residual [1/s^2]
 POLISH_ITERATIONS = 8  # plain Newton steps after the bounded allocation
+TRIM_TOLERANCE = 1e-6  # accepted force and moment residual of a trim [-]
 YAW_PULL = 1.0  # weight of the yaw acceleration [rad/s^2] left by a trim that gave up yaw, against the residual
 
 
@@ -154,6 +155,11 @@ def trim_level(cfg: DrivetrainConfig, p: PlantParams, setup: TrimSetup, rho: flo
         return TrimPoint(speed, np.asarray(z[:n_u]), jax.tree.map(np.asarray, m), f_res, m_res,
                          np.asarray(a), np.asarray(b), np.asarray(c), float(power), np.asarray(torque),
                          np.asarray(x_trim), climb, np.asarray(slope))
+
+
+def converged(tp: TrimPoint) -> bool:
+    """The trim's force and moment residuals are both below TRIM_TOLERANCE."""
+    return bool(tp.force_residual < TRIM_TOLERANCE and tp.moment_residual < TRIM_TOLERANCE)
 
 
 def guess_from(tp: TrimPoint) -> np.ndarray:

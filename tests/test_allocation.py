@@ -34,6 +34,15 @@ def _axes(e, c):
     return np.asarray(e @ (c - C0))
 
 
+def _demand(v):
+    """The intact hexacopter asked for the axis demand v (heave, roll, pitch, yaw; normalised
+    units) about C0: (the commands, the axes they give, which axes were delivered)."""
+    e, p, acting = _hexa()
+    out = allocate(e, p, C0, C0 + p @ v, LO, HI, acting)
+    c = np.asarray(out.command)
+    return c, _axes(np.asarray(e), c), np.asarray(out.delivered)
+
+
 def test_a_demand_inside_the_bounds_is_flown_unchanged():
     e, p, acting = _hexa()
     c_d = C0 + jnp.array([0.2, -0.1, 0.3, -0.4, 0.1, 0.0])
@@ -45,37 +54,28 @@ def test_a_demand_inside_the_bounds_is_flown_unchanged():
 def test_roll_and_pitch_are_kept_and_heave_gives_way():
     """A pitch demand with a heave demand that together push the rotors past their ceiling: the
     pitch is delivered in full, the heave cut, every command inside."""
-    e, p, acting = _hexa()
-    v = jnp.array([2.0, 0.0, 0.6, 0.0])  # heave, roll, pitch, yaw (normalised units)
-    c_d = C0 + p @ v
-    assert float(jnp.max(c_d)) > 1.4
-    out = allocate(e, p, C0, c_d, LO, HI, acting)
-    c = np.asarray(out.command)
+    _, p, _ = _hexa()
+    v = jnp.array([2.0, 0.0, 0.6, 0.0])
+    assert float(jnp.max(C0 + p @ v)) > 1.4
+    c, got, delivered = _demand(v)
     assert np.all(c >= 0.4 - 1e-6) and np.all(c <= 1.4 + 1e-6)
-    got = _axes(np.asarray(e), c)
     assert got[2] == pytest.approx(0.6, rel=1e-3) and abs(got[1]) < 1e-3
     assert got[0] < 2.0 - 0.1
-    assert list(np.asarray(out.delivered)) == [False, True, True, True]
+    assert list(delivered) == [False, True, True, True]
 
 
 def test_yaw_gives_way_before_heave():
-    e, p, acting = _hexa()
-    v = jnp.array([0.5, 0.0, 0.0, 1.5])
-    out = allocate(e, p, C0, C0 + p @ v, LO, HI, acting)
-    got = _axes(np.asarray(e), np.asarray(out.command))
+    _, got, delivered = _demand(jnp.array([0.5, 0.0, 0.0, 1.5]))
     assert got[0] == pytest.approx(0.5, rel=1e-3)
     assert 0.0 < got[3] < 1.5
-    assert list(np.asarray(out.delivered)) == [True, True, True, False]
+    assert list(delivered) == [True, True, True, False]
 
 
 def test_more_than_the_rotors_can_give_is_scaled_along_its_own_direction():
     """A roll demand no heave shift makes feasible is scaled down, not bent into pitch."""
-    e, p, acting = _hexa()
-    v = jnp.array([0.0, 3.0, 0.0, 0.0])
-    out = allocate(e, p, C0, C0 + p @ v, LO, HI, acting)
-    got = _axes(np.asarray(e), np.asarray(out.command))
+    _, got, delivered = _demand(jnp.array([0.0, 3.0, 0.0, 0.0]))
     assert 0.5 < got[1] < 3.0 and abs(got[2]) < 2e-3 * got[1]
-    assert not bool(out.delivered[al.ROLL])
+    assert not delivered[al.ROLL]
 
 
 @pytest.mark.parametrize("lost, yaw", [((), True), ((0,), True), ((0, 3), False), ((1, 2), False), ((0,), False)])

@@ -33,7 +33,7 @@ import numpy as np
 from sim_jax import guidance
 from sim_jax.allocation import YAW
 from sim_jax.lqi import closed_loop_poles, lqi_gain
-from sim_jax.trim import YAW_RESIDUAL, TrimPoint, TrimSetup, guess_from, trim_level
+from sim_jax.trim import YAW_RESIDUAL, converged, TrimPoint, TrimSetup, guess_from, trim_level
 from vehicles.envelope import acting_rotors, rotor_effectiveness
 
 # LQI weights by Bryson's rule: largest acceptable deviation of each regulated quantity.
@@ -41,7 +41,6 @@ MAX_DEV_STATE = (1.0, 1.0, 0.5, 0.3, 0.3, 0.3, 0.1, 0.1, 0.1, 3.0)  # u v w [m/s
 MAX_DEV_INTEG = (5.0, 2.0, 10.0, 1.0)  # integral of: speed error [m], climb error [m], y [m s], psi [rad s]
 MAX_CONTROL = (0.02, 0.01, 0.01, 0.02)  # quadrotor mixer: collective, longitudinal, lateral, pedal [rad]
 MAX_ROTOR_COMMAND = {"collective": 0.02, "rpm": 0.03}  # per-rotor: collective [rad], speed over nominal [-]
-TRIM_TOLERANCE = 1e-6  # accepted force and moment residual of a trim [-]
 WINDMILL_SPEED = 1.0  # [rad/s] a freewheeling rotor slower than this in trim is taken as stopped
 MIN_AUTHORITY = 0.005  # smallest accepted authority() [-]: below it the LQI needs gains >200x larger on the weak combination
 PSI, R_RATE = 8, 5  # indices of heading and yaw rate in the regulated state
@@ -128,7 +127,7 @@ def _in_range(tp: TrimPoint, st: TrimSetup, cmd_range: tuple[float, float], torq
     ok_cmd = np.all((cmd[running] >= cmd_range[0]) & (cmd[running] <= cmd_range[1]))
     speed = np.asarray(tp.mech.omega)[: len(running)]
     ok_torque = np.all(tp.rotor_torque <= torque_limit(speed))
-    return bool(ok_cmd and ok_torque and tp.force_residual < TRIM_TOLERANCE and tp.moment_residual < TRIM_TOLERANCE)
+    return bool(ok_cmd and ok_torque and converged(tp))
 
 
 def _weights(n_x: int, n_u: int, per_rotor: bool, control: str) -> tuple[np.ndarray, np.ndarray]:

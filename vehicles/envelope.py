@@ -29,7 +29,7 @@ from typing import NamedTuple
 import numpy as np
 
 from sim_jax.lqi import closed_loop_poles
-from sim_jax.trim import TrimPoint, TrimSetup, guess_from, trim_level
+from sim_jax.trim import TrimPoint, converged, TrimSetup, guess_from, trim_level
 
 RANGE_MARGIN = 0.9  # share of the command range and of the torque limit a trim may use [-]
 # EST: the LQI's largest acceptable attitude deviation (0.1 rad, Bryson's rule in
@@ -40,7 +40,6 @@ ROLL_PITCH_MARGIN = 0.2  # [rad/s^2]
 YAW_MARGIN = 0.01  # [rad/s^2]
 STABLE = 1e-3  # [1/s] largest real part of a closed-loop pole taken as stable (neutral modes: unregulated position, a stopped rotor's speed integrator)
 CLIMB_FRACTIONS = (0.25, 0.5, 1.0, 1.5)  # of the mission's climb (descent) rate, searched outwards
-TRIM_TOLERANCE = 1e-6  # as vehicles.configurations
 AXIS_ROWS = (2, 3, 4, 5)  # heave, roll, pitch, yaw accelerations (w, p, q, r dot) in the regulated state
 MARGINS = ("ok", "trim", "command", "torque", "moment", "stability", "no strategy")
 
@@ -95,7 +94,7 @@ def _moment_room(e: np.ndarray, c: np.ndarray, lo: float, hi: float, axis: int) 
 def judge(tp: TrimPoint, st: TrimSetup, gain: np.ndarray, yaw: bool, cmd_range: tuple[float, float],
           torque_limit, omega_nominal: float) -> str:
     """The first margin (MARGINS) a trim fails, "ok" where it has them all."""
-    if not (tp.force_residual < TRIM_TOLERANCE and tp.moment_residual < TRIM_TOLERANCE):
+    if not converged(tp):
         return "trim"
     n_r = len(st.on)
     running = np.asarray(st.on) > 0

@@ -32,11 +32,10 @@ from sim_jax import atmosphere
 from sim_jax import battery as bt
 from sim_jax.atmosphere import WindParams
 from sim_jax.plant import PlantParams
-from sim_jax.trim import TrimPoint, guess_from, trim_level
+from sim_jax.trim import TrimPoint, converged, guess_from, trim_level
 from sim_jax.vehicle import VehicleParams, VehicleState
 from vehicles import build
 from vehicles.common import VehicleSpec
-from vehicles.configurations import TRIM_TOLERANCE
 
 TRIMMED = ("gross_mass_kg", "cg_forward_m", "isa_offset_k")
 BATTERY = ("battery_soc", "battery_temp_k")
@@ -98,7 +97,7 @@ def hover_trim(spec: VehicleSpec, mass: float, cg: float, d_isa: float) -> TrimP
     rho = float(atmosphere.isa(spec.ground_altitude, d_isa)[0])
     setup = build.trim_setup(spec)._replace(wheel=np.zeros(spec.n_rotors))  # as the design's: its compiled trim
     tp = trim_level(build.drivetrain_config(spec), pp, setup, rho, 0.0, guess_from(build.trim_schedule(spec)[0]))
-    if not (tp.force_residual < TRIM_TOLERANCE and tp.moment_residual < TRIM_TOLERANCE):
+    if not converged(tp):
         raise ValueError(f"{spec.name} has no hover trim at {mass:.1f} kg, CG {cg:+.3f} m, ISA{d_isa:+.1f} K "
                          f"(residuals {tp.force_residual:.1e}, {tp.moment_residual:.1e})")
     return tp
