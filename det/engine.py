@@ -18,6 +18,10 @@ flight from that state to the onset, as a whole window's child covers the chunk 
 before its own. Replaced branches leave the tree (their ids are not reused); the depth's
 children are planned once it is final.
 
+With ``[branching] resolve_to`` the depths past 1 are not flown depth by depth: depth 1's
+children wait in a queue, most probable first, flown in rounds until the unresolved mass is at
+most the target (det.best_first, :func:`_resolve`).
+
 With sampled parameters (``[uncertainty.parameters]``, det.hdet) depth 0 holds one root per
 sample, of weight 1/N: each sample is its own DET with the same fault plan, its rows fly in the
 same batches, and the cutoff applies to probabilities within a sample.
@@ -30,7 +34,6 @@ import dataclasses
 import functools
 import inspect
 import math
-import platform
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -39,17 +42,15 @@ from typing import Any
 
 import jax
 import numpy as np
-import pyarrow as pa
 
-from det import hdet, refine, results
-from det.classify import classify, mitigation_names, outcome_names
+from det import best_first, hdet, refine, results, tables
+from det.classify import classify
 from det.outcomes import Outcome
 from det.preflight import check_depth, check_phases, selected
 from det.progress import Progress, make_progress
 from det.schema import METRICS
 from det.simulator import RunResult, Simulator
 from det.study import Study, dump_study
-from det.summary import summary_table
 from det.tree import (
     Child,
     Plan,
@@ -67,12 +68,11 @@ from det.tree import (
     window_multipliers,
     windows_after,
 )
-from det.uncertainty import rate_uncertainty
 from fault_catalog.modes import FaultMode, equivalence_groups, merged
 from sim_jax.faults import fault_set, stack
 
 SURVIVORS = (Outcome.MINOR, Outcome.MAJOR, Outcome.CRITICAL)
-SUM_TOLERANCE = 1e-6  # |sum of leaves + pruned - 1| allowed
+BEST_FIRST_DEPTH = 2  # with resolve_to, the depths from here on are flown best-first (depth 1 whole)
 
 
 @dataclass(frozen=True)
@@ -163,6 +163,8 @@ class _Done:
     stopped: dict[int, str] = dataclasses.field(default_factory=dict)  # depth: why refinement stopped
     n_flown: int = 0  # branches flown, replaced ones included
     flown_s: list[float] = dataclasses.field(default_factory=list)  # per batch: flight time [s]
+    unflown: list[Node] = dataclasses.field(default_factory=list)  # planned children best-first left queued
+    resolve: dict = dataclasses.field(default_factory=dict)  # the manifest's best-first entry
 
 
 def context(study: Study, sim: Simulator, catalog_modes: list[FaultMode]) -> Context:
@@ -380,8 +382,10 @@ def _fly_group(
     start: list[np.ndarray],
     done: _Done,
     prog: Progress,
+    label: str | None = None,
 ) -> _Flown:
-    """Fly ``nodes`` of one depth (start-state leaves aligned) in batches ``{name}_bNNNNN``."""
+    """Fly ``nodes`` (start-state leaves aligned) in batches ``{name}_bNNNNN``; ``label`` names
+    them in the progress line (default: the first node's depth)."""
     # batches of branches that start close in time end close in time, so a batch stops
     # costing work soon after its branches land (the runner flies a batch to its last end)
     order = sorted(range(len(nodes)), key=lambda i: (nodes[i].t_branch, nodes[i].branch_id))
@@ -389,14 +393,15 @@ def _fly_group(
     group = len(done.starts)
     done.starts.append(start)
     done.start_at.update({nd.branch_id: (group, i) for i, nd in enumerate(nodes)})
-    bsz, depth, out = ctx.study.run.batch_size, nodes[0].depth, []
+    bsz, out = ctx.study.run.batch_size, []
+    label = label or f"depth {nodes[0].depth}"
     for k in range(0, len(nodes), bsz):
         batch = nodes[k : k + bsz]
         flown = [0]  # branches the simulator reported finished during the call
 
         def report(n: int, flown=flown) -> None:
             flown[0] += n
-            prog.advance(n, f"depth {depth}")
+            prog.advance(n, label)
 
         res, cls, plans, cut, child_leaves = _batch(
             ctx, store, f"{name}_b{k // bsz:05d}", batch, [x[k : k + bsz] for x in start], report
@@ -411,7 +416,7 @@ def _fly_group(
         done.outcome.append(cls.outcome)
         done.decided_by.append(cls.decided_by)
         done.exceedance.append(cls.exceedance)
-        prog.advance(len(batch) - flown[0], f"depth {depth}")
+        prog.advance(len(batch) - flown[0], label)
     done.n_flown += len(nodes)
     return out
 
@@ -430,8 +435,16 @@ def _run_level(
     flown = _fly_group(ctx, store, f"d{depth}", level, start, done, prog)
     if depth > 0:
         flown += _refine(ctx, store, depth, done, prog)
+    return _children(done, flown)
+
+
+def _children(done: _Done, flown: _Flown, next_id: int | None = None) -> tuple[list[Node], list[np.ndarray]]:
+    """The planned children of the ``flown`` branches that the tree keeps (refinement's
+    replaced ones have none), numbered from ``next_id`` (default: on from the largest id
+    flown), with their start-state leaves."""
     nxt, nxt_start = [], []
-    next_id = max(nd.branch_id for nd in done.nodes) + 1
+    if next_id is None:
+        next_id = max(nd.branch_id for nd in done.nodes) + 1
     for nodes, plans, child_leaves in flown:
         rows, first = [], 0
         for nd, p in zip(nodes, plans):
@@ -462,23 +475,8 @@ def _refine(
 ) -> _Flown:
     """Bound of ``depth`` (kept in ``done.bound``) and, with ``refine``, its rounds of halves."""
     b, out, rnd = ctx.study.branching, [], 0
-    mode_index = {m.mode_id: i for i, m in enumerate(ctx.modes)}
     while True:
-        outcome = np.concatenate(done.outcome)
-        rows = [
-            i
-            for i, nd in enumerate(done.nodes)
-            if nd.depth == depth and nd.branch_id not in done.replaced
-        ]
-        nodes = [done.nodes[i] for i in rows]
-        bound, flagged = refine.grid_bound(
-            np.array([nd.parent_id for nd in nodes]),
-            np.array([mode_index[nd.path[-1].mode_id] for nd in nodes]),
-            np.array([nd.child.window.a for nd in nodes]),
-            np.array([nd.child.window.b for nd in nodes]),
-            outcome[rows].astype(np.int64),
-            np.array([nd.abs_probability for nd in nodes]),
-        )
+        nodes, bound, flagged = _depth_bound(ctx, done, depth)
         done.bound[depth], done.rounds[depth] = bound, rnd
         split = [nd for nd, f in zip(nodes, flagged) if f and nd.child.splits < b.refine_max_splits]
         stop = ("off" if not b.refine
@@ -492,6 +490,60 @@ def _refine(
         if halves:  # else every half fell below the cutoff
             prog.add_total(len(halves))
             out += _fly_group(ctx, store, f"d{depth}_r{rnd:02d}", halves, start, done, prog)
+
+
+def _depth_bound(ctx: Context, done: _Done, depth: int) -> tuple[list[Node], np.ndarray, np.ndarray]:
+    """The branches of ``depth`` the tree keeps, its discretisation bound per Outcome code and
+    which of them are flagged (det.refine.grid_bound)."""
+    mode_index = {m.mode_id: i for i, m in enumerate(ctx.modes)}
+    outcome = np.concatenate(done.outcome)
+    rows = [i for i, nd in enumerate(done.nodes) if nd.depth == depth and nd.branch_id not in done.replaced]
+    nodes = [done.nodes[i] for i in rows]
+    bound, flagged = refine.grid_bound(
+        np.array([nd.parent_id for nd in nodes]),
+        np.array([mode_index[nd.path[-1].mode_id] for nd in nodes]),
+        np.array([nd.child.window.a for nd in nodes]),
+        np.array([nd.child.window.b for nd in nodes]),
+        outcome[rows].astype(np.int64),
+        np.array([nd.abs_probability for nd in nodes]),
+    )
+    return nodes, bound, flagged
+
+
+def _resolve(
+    ctx: Context, store: results.RunStore, level: list[Node], start: list[np.ndarray], done: _Done,
+    prog: Progress, wall0: float,
+) -> None:
+    """Best-first from the children of depth 1 (``level``, start-state leaves aligned) until the
+    study's ``resolve_to`` (det.best_first); what it left queued goes to ``done.unflown``, and
+    the depths it flew get their discretisation bound (not refined: their windows are flown in
+    probability order, not depth by depth)."""
+    b, run = ctx.study.branching, ctx.study.run
+    queue, rnd = best_first.Queue(), 0
+    queue.push(level, start)
+    next_id = max(nd.branch_id for nd in done.nodes + level) + 1  # ids of queued children are taken too
+    while True:
+        others = tables.unresolved_mass(done)
+        why = best_first.stop_reason(queue.mass(), others, b.resolve_to, done.n_flown, b.max_branches,
+                                     time.perf_counter() - wall0, b.resolve_budget_s)
+        if why:
+            break
+        n_max = min(run.batch_size, b.max_branches - done.n_flown)
+        nodes, leaves = queue.take(b.resolve_to - others, min(run.slots, n_max), n_max)
+        rnd += 1
+        prog.add_total(len(nodes))
+        flown = _fly_group(ctx, store, f"q{rnd:05d}", nodes, leaves, done, prog, "best-first")
+        children, leaves = _children(done, flown, next_id)
+        next_id += len(children)
+        queue.push(children, leaves)
+    done.unflown = queue.nodes()
+    for depth in sorted({nd.depth for nd in done.nodes if nd.depth > 1}):
+        done.bound[depth], done.rounds[depth] = _depth_bound(ctx, done, depth)[1], 0
+        done.stopped[depth] = "best-first (not refined)"
+    done.resolve = {"resolve_to": b.resolve_to, "stopped_by": why, "rounds": rnd,
+                    "queued_probability": math.fsum(nd.abs_probability for nd in done.unflown),
+                    "queued_branches": len(done.unflown), "budget_s": b.resolve_budget_s}
+    done.resolve["unresolved_probability"] = tables.unresolved_mass(done)
 
 
 def _halves(ctx: Context, done: _Done, split: list[Node]) -> tuple[list[Node], list[np.ndarray]]:
@@ -538,7 +590,9 @@ def _resume_key(study: Study) -> str:
     """What must not change between an interrupted run and its resume: the study, except
     where the results go and how many devices fly the batches."""
     run = dataclasses.replace(study.run, devices=1, out_dir=None)
-    fixed = dataclasses.replace(study, run=run, uncertainty=dataclasses.replace(study.uncertainty, rate_samples=0))
+    branching = dataclasses.replace(study.branching, resolve_budget_s=None)  # a resume may extend it
+    fixed = dataclasses.replace(study, run=run, branching=branching,
+                                uncertainty=dataclasses.replace(study.uncertainty, rate_samples=0))
     return dump_study(fixed).split("\n", 1)[1]
 
 
@@ -577,8 +631,9 @@ def _fly(
     level, start = _roots(ctx)
     prog.add_total(len(level))
     stages = {"flights": time.perf_counter()}
+    queued_from = BEST_FIRST_DEPTH if study.branching.resolve_to else math.inf  # det.best_first
     try:
-        while level:
+        while level and level[0].depth < queued_from:
             limit = study.branching.max_branches
             if len(level) > limit:
                 raise study.error(
@@ -587,21 +642,17 @@ def _fly(
                     f"exceed max_branches = {limit}: raise the cutoff or max_branches",
                 )
             level, start = _run_level(ctx, store, level, start, done, prog)
-            prog.add_total(len(level))
+            if level and level[0].depth < queued_from:
+                prog.add_total(len(level))
+        if study.branching.resolve_to:
+            _resolve(ctx, store, level, start, done, prog, wall0)
         tree = _kept(done)
         stages["recorded_trajectories"] = time.perf_counter()
         _record(ctx, out, tree)
     finally:
         prog.close()
     stages["tables"] = time.perf_counter()
-    _write(ctx, out, text, tree, store.resumed, wall0, stages)
-
-
-def _durations(marks: dict[str, float], wall0: float) -> dict[str, float]:
-    """Seconds spent in each stage, from the perf_counter marks at their starts to now (set-up:
-    from the engine's start to the first flight)."""
-    names, t = ["set_up", *marks], [wall0, *marks.values(), time.perf_counter()]
-    return {n: round(b - a, 3) for n, a, b in zip(names, t[:-1], t[1:])}
+    tables.write(ctx, out, text, tree, store.resumed, wall0, stages)
 
 
 def _kept(done: _Done) -> _Done:
@@ -633,10 +684,6 @@ def _roots(ctx: Context) -> tuple[list[Node], list[np.ndarray]]:
     return nodes, [np.asarray(x) for x in jax.tree_util.tree_leaves(states)]
 
 
-def _concat(done: _Done) -> dict[str, np.ndarray]:
-    return {k: np.concatenate([r[k] for r in done.res]) for k in done.res[0]}
-
-
 def _worst(ctx: Context, done: _Done) -> list[int]:
     """Rows of the nominal flight and of the ``record_worst`` worst branches of each class:
     largest exceedance of the deciding threshold, then most probable, then lowest id."""
@@ -660,219 +707,3 @@ def _record(ctx: Context, out: Path, done: _Done) -> None:
         for nd, series in zip(nodes, rr.timeseries or []):
             results.write_timeseries(out, nd.branch_id, series)
 
-
-def _branches(ctx: Context, done: _Done, res: dict[str, np.ndarray], leaf: np.ndarray) -> pa.Table:
-    nodes = done.nodes
-    parents = {nd.parent_id for nd in nodes}
-    cols = {
-        "branch_id": [nd.branch_id for nd in nodes],
-        "parent_id": [nd.parent_id for nd in nodes],
-        "depth": [nd.depth for nd in nodes],
-        "fault_path": [[m.event(t).name for m, t in zip(nd.path, nd.onsets)] for nd in nodes],
-        "t_branch": [nd.t_branch for nd in nodes],
-        "phase": [nd.phase for nd in nodes],
-        "probability": [nd.probability for nd in nodes],
-        "abs_probability": [nd.abs_probability for nd in nodes],
-        "outcome": outcome_names(np.concatenate(done.outcome)),
-        "decided_by": list(np.concatenate(done.decided_by)),
-        "mitigation": mitigation_names(res["mitigation"]),
-        "is_leaf": [nd.branch_id not in parents for nd in nodes],
-        **{m: res[m] for m, _, _ in METRICS},
-        "leaf_probability": leaf,
-    }
-    if ctx.draws is None:
-        return pa.table(cols, schema=results.BRANCHES)
-    return pa.table({**cols, "sample": [nd.sample for nd in nodes]}, schema=results.BRANCHES_SAMPLED)
-
-
-def _events(done: _Done) -> pa.Table:
-    rows = []
-    for nd in (nd for nd in done.nodes if nd.depth):
-        m, ev = nd.path[-1], nd.path[-1].event(nd.onsets[-1])
-        rows.append(
-            {
-                "branch_id": nd.branch_id,
-                "component": m.slot_label,
-                "effect": ev.effect.name.lower(),
-                "magnitude": ev.magnitude,
-                "duration": ev.duration,
-                "time": ev.onset,
-                "mode_id": m.mode_id,
-                "window_start": nd.child.window.a,
-                "window_end": nd.child.window.b,
-            }
-        )
-    return pa.Table.from_pylist(rows, schema=results.schema.EVENTS)
-
-
-def _modes(ctx: Context) -> pa.Table:
-    """The catalog modes the tree was flown for, each with the flown (merged) mode it is in."""
-    rows = [
-        {
-            "mode_id": m.mode_id,
-            "flown_mode_id": flown.mode_id,
-            "slot": m.slot_label,
-            "label": m.label,
-            "phases": None if m.phases is None else sorted(m.phases),
-            "rate_id": m.rate_key,
-            "rate_per_h": m.rate_per_h,
-            "error_factor": m.error_factor,
-            "source": m.source,
-            "hazard": m.hazard.label,
-            "hazard_channel": ctx.channel[flown.mode_id],
-        }
-        for flown, group in zip(ctx.modes, ctx.groups)
-        for m in group
-    ]
-    return pa.Table.from_pylist(rows, schema=results.schema.MODES)
-
-
-def _exposure(done: _Done) -> pa.Table:
-    """The windows each planned branch's children were planned over (det.uncertainty), built
-    column by column (the fine study's are 246,466 rows)."""
-    planned = [(nd.branch_id, p) for nd, p in zip(done.nodes, done.plans) if p is not None]
-    n = np.array([len(p.windows) for _, p in planned], dtype=np.int64)
-    first = np.repeat(np.cumsum(n) - n, n)
-    windows = [w for _, p in planned for w in p.windows]
-    mult = [np.zeros((k, 0)) if p.hazard is None else np.asarray(p.hazard, np.float64)
-            for k, (_, p) in zip(n, planned)]
-    per_row = np.repeat([m.shape[1] for m in mult], n)
-    values = pa.array(np.concatenate([m.ravel() for m in mult] + [np.zeros(0)]), pa.float64())
-    cols = [
-        pa.array(np.repeat([b for b, _ in planned], n).astype(np.int64)),
-        pa.array((np.arange(n.sum()) - first).astype(np.int32)),
-        pa.array([w.phase for w in windows], pa.string()),
-        pa.array([w.a for w in windows], pa.float64()),
-        pa.array([w.b for w in windows], pa.float64()),
-        pa.ListArray.from_arrays(pa.array(np.r_[0, np.cumsum(per_row)].astype(np.int32)), values),
-    ]
-    return pa.Table.from_arrays(cols, schema=results.schema.EXPOSURE)
-
-
-def _bound(done: _Done) -> np.ndarray:
-    """Discretisation bound per Outcome code [1/flight]: summed over the depths (det.refine)."""
-    return np.sum([np.zeros(refine.N_CLASSES), *done.bound.values()], axis=0)
-
-
-def _versions() -> dict[str, str]:
-    return {
-        "python": platform.python_version(),
-        "jax": jax.__version__,
-        "numpy": np.__version__,
-        "pyarrow": pa.__version__,
-    }
-
-
-def _leaves(done: _Done) -> tuple[np.ndarray, float, float]:
-    """Leaf probability of every branch, the pruned mass, and their checked total."""
-    ab = np.array([nd.abs_probability for nd in done.nodes])
-    leaf = ab * np.array([1.0 if p is None else p.leaf for p in done.plans])
-    pruned = math.fsum([a * p.pruned for a, p in zip(ab, done.plans) if p] + done.refine_pruned)
-    total = math.fsum(leaf) + pruned
-    if abs(total - 1.0) > SUM_TOLERANCE:
-        raise RuntimeError(f"leaf probabilities plus pruned mass sum to {total!r}, not 1")
-    return leaf, pruned, total
-
-
-def _truncated(done: _Done) -> float:
-    """Probability per flight of the further faults the depth limit left unflown (:func:`truncated`)."""
-    return math.fsum(nd.abs_probability * c for nd, c in zip(done.nodes, done.truncated))
-
-
-def _manifest(
-    ctx: Context, done: _Done, res: dict, leaf: np.ndarray, pruned: float, total: float
-) -> dict:
-    sim, outcome = ctx.sim, np.concatenate(done.outcome)
-    depths = np.array([nd.depth for nd in done.nodes])
-    branch_s = math.fsum(done.flown_s)  # all branches flown; diverged ones: unknown
-    dt = getattr(sim, "dt_s", None)
-    err = outcome == int(Outcome.SIM_ERROR)
-    return {
-        "study": ctx.study.study.name,
-        "vehicle": ctx.study.vehicle.name,
-        "mission": ctx.study.mission.name,
-        "seed": ctx.study.study.seed,
-        "complete": True,
-        "n_modes": len(ctx.modes),
-        "n_windows": len(ctx.grid),
-        "mission_time_s": sim.mission_time_s,
-        "horizon_s": sim.horizon_s,
-        "batch_size": ctx.study.run.batch_size,
-        "devices": ctx.study.run.devices,
-        "n_branches": len(done.nodes),
-        "n_flown": done.n_flown,
-        "discretisation_bound": {
-            Outcome(k).name.lower(): float(v) for k, v in enumerate(_bound(done))
-        },
-        "refine": {
-            "on": ctx.study.branching.refine,
-            "rounds_per_depth": {int(d): r for d, r in done.rounds.items()},
-            "stopped_by": {int(d): r for d, r in done.stopped.items()},
-            "replaced": len(done.replaced),
-        },
-        "branches_per_depth": {int(d): int(np.sum(depths == d)) for d in np.unique(depths)},
-        "leaves_per_outcome": {
-            Outcome(c).name.lower(): int(np.sum((outcome == c) & (leaf > 0)))
-            for c in np.unique(outcome)
-        },
-        "probability_total": total,
-        "pruned_probability": pruned,
-        "truncated_probability": _truncated(done),
-        "covered_probability": math.fsum(leaf[~err]),
-        "errored_probability": math.fsum(leaf[err]),
-        "branch_seconds": branch_s,
-        "branch_steps": None if dt is None else round(branch_s / dt),
-        "versions": _versions(),
-    }
-
-
-def _write(
-    ctx: Context, out: Path, text: str, done: _Done, resumed: bool, wall0: float, marks: dict[str, float]
-) -> None:
-    """Final tables from the finished branches; the manifest last (it marks the run complete),
-    with the engine's wall time since ``wall0`` and the stages' durations (``marks``: their
-    perf_counter starts)."""
-    res = _concat(done)
-    leaf, pruned, total = _leaves(done)
-    outcome = np.concatenate(done.outcome)
-    labels = [" > ".join(m.label for m in nd.path) or "no fault" for nd in done.nodes]
-    summary = summary_table(outcome, leaf, labels, pruned, ctx.sim.mission_time_s, _bound(done), _truncated(done))
-    branches = _branches(ctx, done, res, leaf)
-    results.write_parquet(out / "branches.parquet", branches)
-    results.write_parquet(out / "events.parquet", _events(done))
-    results.write_parquet(out / "summary.parquet", summary)
-    results.write_parquet(out / "modes.parquet", _modes(ctx))
-    results.write_parquet(out / "exposure.parquet", _exposure(done))
-    results.write_text(out / "study.toml", text)
-    manifest = {**_described(ctx.sim), **_manifest(ctx, done, res, leaf, pruned, total)}
-    manifest.update(_uncertainty(ctx, out))
-    if ctx.draws is not None:
-        pruned_by = np.zeros(len(next(iter(ctx.draws.values()))))
-        for nd, branch_plan in zip(done.nodes, done.plans):
-            pruned_by[nd.sample] += nd.abs_probability * branch_plan.pruned if branch_plan else 0.0
-        manifest.update(hdet.write_tables(out, ctx.study, ctx.draws, branches, pruned_by, ctx.sim.mission_time_s))
-    results.write_json(
-        out / "manifest.json",
-        {**manifest, "resumed": resumed, "wall_time_s": time.perf_counter() - wall0,
-         "stage_seconds": _durations(marks, wall0)},
-    )
-
-
-def _uncertainty(ctx: Context, out: Path) -> dict:
-    """Rate-uncertainty tables of the finished tree when the study asks for samples; the
-    manifest entries saying how many and how long they took."""
-    n = ctx.study.uncertainty.rate_samples
-    if not n:
-        return {}
-    t0 = time.perf_counter()
-    bands, ranking = rate_uncertainty(out, n, ctx.study.study.seed, ctx.sim.mission_time_s)
-    results.write_parquet(out / "uncertainty.parquet", bands)
-    results.write_parquet(out / "uncertainty_importance.parquet", ranking)
-    return {"rate_samples": n, "uncertainty_wall_s": time.perf_counter() - t0}
-
-
-def _described(sim: Simulator) -> dict:
-    """What an optional ``sim.describe()`` adds to the manifest (vehicle parameters, maps);
-    the engine's own keys take precedence."""
-    describe = getattr(sim, "describe", None)
-    return {} if describe is None else dict(describe())

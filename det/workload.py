@@ -75,7 +75,7 @@ def planned(study: Study, sim: Simulator, catalog_modes: list[FaultMode]) -> Wor
     end, limit = sim.mission_time_s, study.branching.max_branches
     level = [engine.Node(0, -1, (), (), "", 1.0, ctx.weight)]
     counts: list[int] = []
-    seconds = 0.0
+    seconds: list[float] = []
     cutoff = study.branching.probability_cutoff * ctx.weight
     widest = max((ctx.peak_rate[w.phase] * (w.b - w.a) for w in ctx.grid), default=0.0)
     while level:
@@ -89,11 +89,26 @@ def planned(study: Study, sim: Simulator, catalog_modes: list[FaultMode]) -> Wor
         if not nxt:
             break
         counts.append(roots * len(nxt))
-        seconds += roots * math.fsum(max(end - nd.t0, 0.0) for nd in nxt)
+        seconds.append(roots * math.fsum(max(end - nd.t0, 0.0) for nd in nxt))
         if counts[-1] > limit:
-            return Workload(tuple(counts), False, seconds / dt)
+            break
         level = nxt
-    return Workload(tuple(counts), True, seconds / dt)
+    complete = not counts or counts[-1] <= limit
+    if study.branching.resolve_to is not None:
+        return _best_first(counts, seconds, limit, complete, dt)
+    return Workload(tuple(counts), complete, math.fsum(seconds) / dt)
+
+
+def _best_first(counts: list[int], seconds: list[float], limit: int, complete: bool, dt: float) -> Workload:
+    """Best-first (``resolve_to``) flies depth 1 whole and then at most ``max_branches`` in all:
+    the deeper depths' counts (and their branch-steps, pro rata) are capped to that."""
+    room = max(limit - (counts[0] if counts else 0), 0)
+    deeper = sum(counts[1:])
+    if deeper <= room:
+        return Workload(tuple(counts), complete, math.fsum(seconds) / dt)
+    share = room / deeper
+    capped = counts[:1] + [int(n * share) for n in counts[1:]]
+    return Workload(tuple(capped), True, (seconds[0] + share * math.fsum(seconds[1:])) / dt)
 
 
 def _rates_path() -> Path:

@@ -92,7 +92,7 @@ MASS_MEANING = {
     "truncated": "of the covered: further faults of surviving branches at max_depth, not flown (each "
     "left in its branch's class, where any class may hold it)",
     "errored": "sim_error leaves (numerics diverged), never folded into a class",
-    "pruned": "branches below the probability cutoff (not flown)",
+    "pruned": "branches below the probability cutoff, or left in the best-first queue (not flown)",
     "residual": "1 - (covered + errored + pruned): zero when every bit is accounted for",
 }
 
@@ -119,6 +119,11 @@ def grid_bound_table(summary: pd.DataFrame, manifest: dict) -> str:
         if ref.get("on")
         else "uniform grid (refine off)"
     )
+    res = manifest.get("resolve")
+    if res:
+        how += (f"; best-first to resolve_to = {res['resolve_to']:.3g} per flight: {res['rounds']} rounds, "
+                f"stopped by {res['stopped_by']}, {res['unresolved_probability']:.3g} unresolved, of it "
+                f"{res['queued_probability']:.3g} in {res['queued_branches']:,} queued branches")
     caption = (
         "Time-grid (discretisation) bound: the probability of fault windows next to a window of "
         "the same parent and mode that ends in another class; moving each fault within its "

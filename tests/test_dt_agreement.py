@@ -12,8 +12,7 @@ SPECS = ["motor1.no_torque@10", "rshaft2.shaft_break@10", "xshaft3.shaft_break@1
          "battery.cell_failure@10"]
 
 
-def _outcomes(dt):
-    sim = JaxSimulator("quad_electric", "hover:40", batch_size=16, devices=1, dt=dt)
+def _outcomes(sim):
     b = len(SPECS)
     s0 = jax.tree.map(lambda a: np.broadcast_to(a, (b,) + np.shape(a)).copy(), sim.initial_state())
     faults = stack([fault_set([parse_fault_spec(s)], 3) for s in SPECS])
@@ -22,8 +21,9 @@ def _outcomes(dt):
     return c.outcome, rr.metrics
 
 
-def test_same_outcomes_at_half_the_cost():
-    out_fine, m_fine = _outcomes(0.05)
-    out_coarse, m_coarse = _outcomes(0.1)
+def test_same_outcomes_at_half_the_cost(hover_sim):
+    assert hover_sim.dt_s == 0.05  # the session's hover:60 simulator is the fine one
+    out_fine, m_fine = _outcomes(hover_sim)
+    out_coarse, m_coarse = _outcomes(JaxSimulator("quad_electric", "hover:60", batch_size=16, devices=1, dt=0.1))
     np.testing.assert_array_equal(out_fine, out_coarse)
     assert m_coarse["min_rotor_speed_ratio"] == pytest.approx(m_fine["min_rotor_speed_ratio"], abs=0.01)

@@ -31,9 +31,9 @@ def study(**branching):
     return dataclasses.replace(s, branching=dataclasses.replace(s.branching, **branching))
 
 
-def run(tmp_path, name="run", s=None, sim=None, **kw):
+def run(tmp_path, name="run", s=None, sim=None, catalog=MODES, **kw):
     return run_study(
-        s or study(), sim or FakeSim(), MODES, tmp_path / name, progress=NoProgress(), **kw
+        s or study(), sim or FakeSim(), catalog, tmp_path / name, progress=NoProgress(), **kw
     )
 
 
