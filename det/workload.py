@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,6 +32,7 @@ from det.simulator import Simulator
 from det.study import Study
 from det.tree import may_pass
 from fault_catalog.modes import FaultMode
+from vehicles.disk_cache import cache_dir
 
 REFERENCE_RATE = 7.4e5
 """[planned branch-steps/s of engine wall time] The flagship (studies/quad_electric.toml, 256
@@ -112,7 +112,7 @@ def _best_first(counts: list[int], seconds: list[float], limit: int, complete: b
 
 
 def _rates_path() -> Path:
-    return Path(os.environ.get("UAM_DET_CACHE") or Path.home() / ".cache" / "uam-det") / "rates.json"
+    return cache_dir() / "rates.json"
 
 
 def _key(vehicle: str, devices: int) -> str:

@@ -1,5 +1,5 @@
 """Test-wide settings: strict dtype promotion (a silent float64 upcast or a broadcast between
-the branch and rotor axes fails loudly) and JAX's persistent compilation cache."""
+the branch and rotor axes fails loudly), JAX's persistent compilation cache and the design cache."""
 import os
 
 from det.xla_env import set_xla_flags
@@ -9,6 +9,8 @@ set_xla_flags()  # two host devices, as det run has (det.xla_env)
 import jax  # noqa: E402
 
 jax.config.update("jax_compilation_cache_dir", os.path.join(os.path.dirname(__file__), "..", ".jax_cache"))
+# vehicle designs (vehicles.disk_cache) shared by the workers, out of the user's own cache
+os.environ.setdefault("UAM_DET_CACHE", os.path.join(os.path.dirname(__file__), "..", ".uam_cache"))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 import pytest  # noqa: E402

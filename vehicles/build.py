@@ -29,6 +29,7 @@ from sim_jax.rotor import RotorParams, solve_inflow, thrust_coefficient
 from sim_jax.transmission import DrivetrainConfig, DrivetrainParams, independent, quad_central_gearbox, quad_cross_shafted
 from sim_jax.trim import RpmLoop, TrimPoint, TrimSetup, guess_from, nominal_setup, trim_level
 from sim_jax.vehicle import VehicleConfig, VehicleParams, VehicleState
+from vehicles import disk_cache
 from vehicles.common import VehicleSpec
 from vehicles.configurations import MITIGATION as CONFIG_MITIGATION
 from vehicles.configurations import MAX_DEV_STATE, PSI, Design, design_all
@@ -205,8 +206,9 @@ def designs(s: VehicleSpec) -> tuple[Design, ...]:
     """Gain schedules of the intact vehicle and, with one motor per rotor, of each rotor lost
     (vehicles.configurations)."""
     speeds = tuple(frac * s.cruise_speed for frac in SCHEDULE_FRACTIONS)
-    return design_all(drivetrain_config(s), plant_params(s), trim_setup(s), _rho(s), speeds, command_range(s),
-                      s.thrust_control, s.drivetrain == "independent", partial(rotor_torque_limit, s))
+    return disk_cache.cached("designs", s, lambda: design_all(
+        drivetrain_config(s), plant_params(s), trim_setup(s), _rho(s), speeds, command_range(s), s.thrust_control,
+        s.drivetrain == "independent", partial(rotor_torque_limit, s)))
 
 
 def rotor_torque_limit(s: VehicleSpec, omega_rotor: np.ndarray) -> np.ndarray:
@@ -348,8 +350,9 @@ def guidance_params(s: VehicleSpec, mission_name: str) -> guidance.GuidanceParam
 def envelopes(s: VehicleSpec) -> tuple[Envelope, ...]:
     """The degraded flight envelope of every configuration (vehicles.envelope)."""
     cfg, pp = drivetrain_config(s), plant_params(s)
-    return tuple(envelope(d, d.setups, cfg, pp, _rho(s), command_range(s), partial(rotor_torque_limit, s),
-                          s.omega_nominal, s.climb_rate, s.descent_rate) for d in designs(s))
+    return disk_cache.cached("envelopes", s, lambda: tuple(
+        envelope(d, d.setups, cfg, pp, _rho(s), command_range(s), partial(rotor_torque_limit, s), s.omega_nominal,
+                 s.climb_rate, s.descent_rate) for d in designs(s)))
 
 
 def envelope_limits(s: VehicleSpec) -> guidance.EnvelopeLimits:

@@ -1,0 +1,81 @@
+"""Controller designs and envelopes kept on disk between runs.
+
+Designing a vehicle (trims at every scheduled speed for every rotor-out configuration, an LQI
+for each, vehicles.configurations) and finding its envelopes (vehicles.envelope) is float64
+work that every ``det run`` repeats before its first branch: 17 s for the electric quadrotor
+and 44 s for the octocopter on the project's 2-core machine (2026-12-23), of a set-up of 54 s
+and about 70 s. The result depends only on the vehicle's numbers, the code that designs and
+the numerical libraries, so it is kept under ``$UAM_DET_CACHE/designs/`` (default
+``~/.cache/uam-det``), keyed by the SHA-256 of the VehicleSpec's repr, of the sources of
+``sim_jax`` and ``vehicles``, and of the NumPy, SciPy and JAX versions: a changed number, an
+edited model file or an upgraded library designs afresh. A file that cannot be read (a partial
+write elsewhere, another version's pickle) is designed again and overwritten; one that cannot be
+written only costs the next run its design. Files are written whole or not at all (a temporary
+file renamed into place).
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import pickle
+import tempfile
+from collections.abc import Callable
+from functools import lru_cache
+from pathlib import Path
+from typing import TypeVar
+
+import jax
+import numpy as np
+import scipy
+
+import sim_jax
+import vehicles
+
+T = TypeVar("T")
+
+
+def cache_dir() -> Path:
+    """The project's cache folder: ``$UAM_DET_CACHE``, default ``~/.cache/uam-det``."""
+    return Path(os.environ.get("UAM_DET_CACHE") or Path.home() / ".cache" / "uam-det")
+
+
+@lru_cache(maxsize=1)
+def code_digest() -> str:
+    """The digest of the sources of sim_jax and vehicles (source_digest)."""
+    return source_digest(tuple(Path(p.__file__).parent for p in (sim_jax, vehicles)))
+
+
+def source_digest(roots: tuple[Path, ...]) -> str:
+    """SHA-256 of the NumPy, SciPy and JAX versions and of every .py file under ``roots`` (its
+    path and bytes, in path order)."""
+    h = hashlib.sha256(f"numpy {np.__version__} scipy {scipy.__version__} jax {jax.__version__}".encode())
+    for root in roots:
+        for path in sorted(root.rglob("*.py")):
+            h.update(str(path.relative_to(root.parent)).encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def cached(kind: str, spec, compute: Callable[[], T]) -> T:
+    """``compute()`` for the vehicle ``spec`` (a frozen dataclass: its repr names every number),
+    from the disk where an earlier run of the same code kept it."""
+    key = hashlib.sha256(f"{kind}\n{spec!r}\n{code_digest()}".encode()).hexdigest()[:24]
+    path = cache_dir() / "designs" / f"{spec.name}-{kind}-{key}.pkl"
+    try:
+        with path.open("rb") as f:
+            return pickle.load(f)
+    except Exception:  # absent, partial, or another version's: design afresh  # noqa: BLE001
+        pass
+    value = compute()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    except OSError:
+        return value
+    try:
+        with os.fdopen(fd, "wb") as f:
+            pickle.dump(value, f, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(tmp, path)
+    except OSError:
+        Path(tmp).unlink(missing_ok=True)
+    return value
