@@ -146,14 +146,15 @@ def single_failures(run: RunData) -> Section:
     intro = (
         "<p>Every fault flown alone (the depth-1 branches), window by window. SC-VTOL.2510 asks that "
         "no single failure be catastrophic; SC-VTOL.2135 that the vehicle continue safe flight and "
-        "landing after losing a lift or thrust unit. The matrix shows the rotor-loss modes; the "
+        "landing after losing a lift or thrust unit. The matrix shows those losses (a rotor, its drive "
+        "or shaft, an engine, the generator, an engine's clutch); the "
         "table below it every single fault, of any kind, that ends catastrophic in some window.</p>"
     )
     csfl = sf.continued_flight(cells)
     csfl_table = html_table(
-        ["phase", "continued safe flight and landing after any single rotor loss", "modes lost"],
+        ["phase", "continued safe flight and landing after any single lift or thrust unit loss", "modes lost"],
         [[r.phase, "holds" if r.holds else "fails", r.lost_modes or "—"] for r in csfl.itertuples()],
-        "A phase holds where no window of any single rotor-loss mode ends catastrophic (or in a "
+        "A phase holds where no window of any single lift or thrust unit loss ends catastrophic (or in a "
         "simulation error).",
     ) if not csfl.empty else ""
     cat = sf.catastrophic_singles(singles, run.mission_hours)

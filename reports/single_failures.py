@@ -19,7 +19,13 @@ from reports.figures import OUTCOME_COLOURS, Figure, Skipped, labelled, new_figu
 
 ROTOR_LOSS = (("motor", "no_torque"), ("motor", "low_torque"), ("rshaft", "shaft_break"),
               ("bearing", "bearing_fracture"), ("xshaft", "shaft_break"))
-"""Faults that take a rotor, or part of its power, away: the matrix's rows (component kind, effect)."""
+"""Faults that take a rotor, or part of its power, away (component kind, effect)."""
+LIFT_THRUST_LOSS = ROTOR_LOSS + (("motor", "short_circuit_1"), ("engine", "flameout"), ("engine", "failure"),
+                                 ("generator", "failure"), ("clutch", "clutch_fracture"))
+"""The matrix's rows: the rotor losses and the other losses of a lift or thrust unit's power
+(SC-VTOL.2135): a drive switched off after a short circuit, an engine's flameout or failure, the
+hybrid's generator, an engine's clutch. A central gearbox's fracture takes every rotor's power,
+not one unit's: it is in the table of catastrophic single faults, not here."""
 ENVELOPE_TOLERANCE = 0.5  # [m/s] EST: an excess this small is the tracking loops' overshoot, not a
 # flight outside the envelope (the guidance's references keep inside it; speed and climb-rate
 # transients of the LQI after a fault reach a few tenths of a m/s)
@@ -53,15 +59,15 @@ def single_faults(branches: pd.DataFrame) -> pd.DataFrame:
 
 
 def matrix(singles: pd.DataFrame) -> pd.DataFrame:
-    """Rotor-loss modes (rows, by kind and slot) against phases (columns, in flight order): per
+    """Lift and thrust unit losses (LIFT_THRUST_LOSS: rows, by kind and slot) against phases (columns, in flight order): per
     cell the worst class of its windows, how many windows ended in it of how many, the metric
     (with its value) that decided the worst (its first window), and whether any window of the worst class flew
     beyond its configuration's envelope (by more than ENVELOPE_TOLERANCE)."""
-    rows = singles[pd.MultiIndex.from_frame(singles[["kind", "effect"]]).isin(ROTOR_LOSS)]
+    rows = singles[pd.MultiIndex.from_frame(singles[["kind", "effect"]]).isin(LIFT_THRUST_LOSS)]
     if rows.empty:
         return pd.DataFrame()
     phases = list(singles.sort_values("onset").drop_duplicates("phase")["phase"])
-    kinds = {k: i for i, k in enumerate(ROTOR_LOSS)}
+    kinds = {k: i for i, k in enumerate(LIFT_THRUST_LOSS)}
     cells = []
     for (mode, phase), g in rows.groupby(["mode", "phase"], sort=False):
         rank = g["outcome"].map(RANK)
@@ -96,7 +102,7 @@ def catastrophic_singles(singles: pd.DataFrame, mission_hours: float) -> pd.Data
 
 
 def continued_flight(cells: pd.DataFrame) -> pd.DataFrame:
-    """Per phase: does every single rotor-loss mode end short of catastrophic in every window
+    """Per phase: does every single lift or thrust unit loss end short of catastrophic in every window
     (continued safe flight and landing), and which modes do not."""
     if cells.empty:
         return pd.DataFrame(columns=["phase", "holds", "lost_modes"])
@@ -107,11 +113,12 @@ def continued_flight(cells: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def matrix_figure(cells: pd.DataFrame, title: str = "Single-failure matrix: rotor-loss modes by phase") -> Figure | Skipped:
+def matrix_figure(cells: pd.DataFrame, title: str = "Single-failure matrix: lift and thrust unit losses by phase"
+                  ) -> Figure | Skipped:
     """Heat map of the worst class per mode and phase; each cell reads `worst/windows`, the
     deciding metric, and `env` where that class's flight left its configuration's envelope."""
     if cells.empty:
-        return Skipped(title, "no branch has a single rotor-loss fault (depth 1) in this run")
+        return Skipped(title, "no branch has a single lift or thrust unit loss (depth 1) in this run")
     modes = list(dict.fromkeys(cells["mode"]))
     phases = list(cells["phase"].cat.categories[cells["phase"].cat.categories.isin(cells["phase"])])
     grid = np.full((len(modes), len(phases)), np.nan)

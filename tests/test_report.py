@@ -299,7 +299,9 @@ def test_single_failure_matrix_of_the_fixture(electric):
     assert cells.loc[("motor1.no_torque", "cruise"), "worst"] == "minor"
     assert cells.loc[("motor1.no_torque", "takeoff"), "worst"] == "major"
     assert cells.loc[("motor1.no_torque", "cruise"), "n"] == 8  # the fixture's cruise windows, both legs
-    assert "battery.cell_failure" not in cells.index.get_level_values("mode")  # not a rotor loss
+    assert "battery.cell_failure" not in cells.index.get_level_values("mode")  # not a unit's loss
+    assert "gearbox1.gear_tooth_fracture" not in cells.index.get_level_values("mode")  # every rotor's
+    assert cells.loc[("motor2.short_circuit_1", "takeoff"), "worst"] == "catastrophic"  # its drive off
     cat = sf.catastrophic_singles(singles, run.mission_hours).set_index("mode")
     assert set(cat.index) == {f"rshaft{i}.shaft_break" for i in range(1, 5)} | {
         "gearbox1.gear_tooth_fracture", *(f"motor{i}.short_circuit_1" for i in range(1, 5))}
