@@ -28,8 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from det.outcomes import Outcome
-
-MITIGATIONS = ("continue", "divert", "land_now")  # RunResult.mitigation codes 0, 1, 2
+from sim_jax.mitigation import MITIGATIONS  # RunResult.mitigation codes 0, 1, 2
 
 
 @dataclass(frozen=True)

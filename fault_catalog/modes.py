@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from fault_catalog.hazard import CONSTANT, Hazard
 from sim_jax.faults import DEFAULT_LATENCY_S, VEHICLE_MITIGATION, Component, Effect, FaultEvent, slot_name
-from sim_jax.guidance import MITIGATIONS
+from sim_jax.mitigation import MITIGATIONS
 
 
 @dataclass(frozen=True)

@@ -11,9 +11,8 @@ from typing import NamedTuple
 import jax.numpy as jnp
 
 from sim_jax.mission import PHASE_CODE, Kind, MissionArrays
+from sim_jax.mitigation import CONTINUE, DIVERT, LAND_NOW, MITIGATIONS  # noqa: F401  (re-exported)
 
-CONTINUE, DIVERT, LAND_NOW = 0, 1, 2
-MITIGATIONS = ("continue", "divert", "land_now")
 BRAKE_FRACTION = 0.25  # planned decelerations (approach, descent profile) use this share of the limit, for margin
 LAND_BACK_DISTANCE = 150.0  # [m] EST: a divert this close to a vertiport, and low, lands back on it
 LAND_BACK_HEIGHT = 60.0  # [m] EST: ~200 ft, the height a rejected takeoff still lands back from
