@@ -88,7 +88,12 @@ def _fly(args, study, sim, cat, out: Path, setup_s: float, work) -> int:
 
     def finish(out: Path) -> None:
         write_static_dynamic(out, cat, select_modes(list(cat.modes), study.faults))
-        workload.remember_rate(_record_command(out, args, setup_s, work.manifest_entry()))
+        manifest = _record_command(out, args, setup_s, work.manifest_entry())
+        workload.remember_rate(manifest)
+        if res := manifest.get("resolve"):
+            print(f"best-first to {res['resolve_to']:.3g} per flight: {res['stopped_by']}; "
+                  f"{res['unresolved_probability']:.3g} unresolved, {res['queued_probability']:.3g} of it in "
+                  f"{res['queued_branches']:,} queued branches ({manifest['n_flown']:,} flown)", flush=True)
         if not args.no_report:
             from reports.build import build_report
 

@@ -12,6 +12,7 @@ its average over the window, a second-order difference below DISCRETISATION here
 import dataclasses
 import json
 import math
+from pathlib import Path
 
 import pytest
 from scipy.stats import binom
@@ -138,3 +139,21 @@ def test_the_planned_work_of_a_best_first_study_is_capped_by_max_branches():
     assert plain.total > 300 and capped.branches[0] == plain.branches[0]
     assert 90 <= capped.total <= 100  # max_branches counts depth 1 too
     assert capped.branch_steps < plain.branch_steps
+
+
+def test_det_run_says_how_best_first_ended(tmp_path, monkeypatch, det_cli_env, capsys):
+    """`det run` (on the fake simulator) prints why best-first stopped and what it left."""
+    import det.runner
+    from det import cli
+    from tests.fake_det import SlowFakeSim
+
+    monkeypatch.setenv("FAKE_DET_DELAY_S", "0")
+    monkeypatch.setattr(det.runner, "JaxSimulator", SlowFakeSim)
+    text = (Path(__file__).parent / "data" / "crash_study.toml").read_text()
+    study_file = tmp_path / "bf.toml"
+    study_file.write_text(text.replace("probability_cutoff = 1e-13", "probability_cutoff = 1e-16\nresolve_to = 1e-9"))
+    assert cli.main(["run", str(study_file), "--out", str(tmp_path / "out"), "--no-report"]) == 0
+    out = capsys.readouterr().out
+    man = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    line = next(x for x in out.splitlines() if x.startswith("best-first to 1e-09 per flight"))
+    assert man["resolve"]["stopped_by"] in line and f"{man['n_flown']:,} flown" in line
