@@ -11,28 +11,72 @@ from det.xla_env import set_xla_flags
 
 def cmd_run(args) -> int:
     import dataclasses
+
+    from det.study import StudyError, check_devices, load_study
+
+    try:
+        study = load_study(args.study)
+    except StudyError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    if args.devices is not None:
+        try:
+            devices = check_devices(args.devices)
+        except ValueError as err:
+            print(f"error: --devices {args.devices}: {err}", file=sys.stderr)
+            return 2
+        study = dataclasses.replace(study, run=dataclasses.replace(study.run, devices=devices))
+    out = Path(args.out or study.run.out_dir or Path("results") / study.study.name)
+    return _sweep(args, study, out) if study.design.sweep else _run_one(args, study, out)
+
+
+def _sweep(args, study, out: Path) -> int:
+    """Each value of the study's design sweep as its own run under ``out`` (det.sweep), then the
+    sweep's table and figure there. Every variant is checked before the first one flies."""
+    from det import sweep
+    from det.preflight import check_design, preflight
+    from det.study import StudyError
+    from fault_catalog.errors import InputError
+
+    runs = sweep.variants(study)
+    try:
+        check_design(study)  # a bad value names the sweep's line
+        for _, variant in runs:
+            preflight(variant)
+    except (StudyError, InputError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    (parameter, _), = study.design.sweep.items()
+    folders = [(v, out / sweep.folder(parameter, v)) for v, _ in runs]
+    for (_, variant), (_, sub) in zip(runs, folders):
+        # each run's command reruns that variant alone, from its resolved study.toml
+        one = argparse.Namespace(**{**vars(args), "study": str(sub / "study.toml")})
+        if (code := _run_one(one, variant, sub)) != 0:
+            return code
+    frame = sweep.table(parameter, folders)
+    print(f"sweep: {sweep.write(out, frame)}")
+    from reports.sweep import sweep_figure
+
+    print(f"sweep figure: {sweep_figure(frame, out)}")
+    print("\n".join(sweep.lines(frame)))
+    return 0
+
+
+def _run_one(args, study, out: Path) -> int:
+    """One study's run into ``out``: its checks, set-up, branches and report."""
     import time
 
     from det.preflight import preflight
     from det.results import RunFolderError, check_free
-    from det.study import StudyError, check_devices, load_study
+    from det.study import StudyError
     from fault_catalog.errors import InputError
 
     try:
-        study = load_study(args.study)
-        if args.devices is not None:
-            try:
-                devices = check_devices(args.devices)
-            except ValueError as err:
-                print(f"error: --devices {args.devices}: {err}", file=sys.stderr)
-                return 2
-            study = dataclasses.replace(study, run=dataclasses.replace(study.run, devices=devices))
         named = preflight(study)
     except (StudyError, InputError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     cat = named.catalog
-    out = Path(args.out or study.run.out_dir or Path("results") / study.study.name)
     try:
         check_free(out)
     except RunFolderError as err:
@@ -43,7 +87,7 @@ def cmd_run(args) -> int:
             print(f"error: {study.error('run.out_dir', f'cannot use {out}: {err.strerror or err}')}", file=sys.stderr)
             return 2
         return _write_error(out, err)
-    print(f"{study.study.name}: trimming {study.vehicle.name}, designing its controller and flying the "
+    print(f"{study.study.name}: trimming {study.vehicle.variant}, designing its controller and flying the "
           f"nominal {study.mission.name} mission", flush=True)
     t_setup = time.perf_counter()
     try:
@@ -72,7 +116,7 @@ def _plan_work(study, sim, modes):
     from det import workload
 
     work = workload.planned(study, sim, modes)
-    rate, source = workload.remembered_rate(study.vehicle.name, study.run.devices)
+    rate, source = workload.remembered_rate(study.vehicle.variant, study.run.devices)
     print(workload.estimate_line(work, rate, source), flush=True)
     workload.check_budget(study, work, rate)
     return work
@@ -122,7 +166,7 @@ def _simulator(args, study, cat, wind):
     from det.tree import hazard_channels
 
     channels = hazard_channels(select_modes(list(cat.modes), study.faults))
-    make = partial(runner.JaxSimulator, study.vehicle.name, study.mission.name, dt=study.run.dt,
+    make = partial(runner.JaxSimulator, study.vehicle.variant, study.mission.name, dt=study.run.dt,
                    wind=wind, hazard_channels=channels)
     if args.backend == "local":
         return make(study.run.slots, study.run.devices)
@@ -181,7 +225,7 @@ def cmd_simulate(args) -> int:
 
     try:
         spec = registry.spec(args.vehicle)
-        events = [parse_fault_spec(s, inventory(spec.name)) for s in args.fault]
+        events = [parse_fault_spec(s, inventory(registry.base(spec.name))) for s in args.fault]
         wind = parse_wind(args.wind)
         sim = JaxSimulator(args.vehicle, args.mission, batch_size=1, devices=1, dt=args.dt, wind=wind)
     except ValueError as err:

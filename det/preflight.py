@@ -49,10 +49,26 @@ def check_names(study: Study) -> tuple[str, ...]:
     return phases
 
 
+def check_design(study: Study) -> None:
+    """Each [vehicle.design] override, and each value of a [design] sweep, is a design parameter
+    of the vehicle inside its range (vehicles.design)."""
+    from vehicles.design import DesignError, check
+
+    base = registry.spec(study.vehicle.name)
+    checks = [(f"vehicle.design.{k}", k, v) for k, v in study.vehicle.design.items()]
+    checks += [(f"design.sweep.{k}", k, v) for k, vs in study.design.sweep.items() for v in vs]
+    for where, key, value in checks:
+        try:
+            check(base, key, value)
+        except DesignError as e:
+            raise study.error(where, e.what) from None
+
+
 def preflight(study: Study) -> Named:
     """Every check that needs only the study, its mission and its catalog (module docstring);
     returns the catalog and wind it names, loaded."""
     check_names(study)
+    check_design(study)
     from fault_catalog.catalog import load_catalog, load_default_catalog  # these import JAX (about a
     from sim_jax.vehicle import VehicleConfig  # second): after the checks above
 
@@ -96,7 +112,7 @@ def _check_parameters(study: Study, wind) -> None:
     """Refuse sampled parameters the vehicle or the mission's wind lacks."""
     from vehicles import parameter_samples
 
-    bad = parameter_samples.unavailable(registry.spec(study.vehicle.name), study.uncertainty.parameters.names, wind)
+    bad = parameter_samples.unavailable(registry.spec(study.vehicle.variant), study.uncertainty.parameters.names, wind)
     if bad:
         name, what = next(iter(bad.items()))
         raise study.error(f"uncertainty.parameters.{name}", what)

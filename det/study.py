@@ -44,6 +44,14 @@ class StudyInfo:
 @dataclass(frozen=True)
 class VehicleSpec:
     name: str
+    design: dict[str, float] = field(default_factory=dict)  # [vehicle.design] overrides (vehicles.design)
+
+    @property
+    def variant(self) -> str:
+        """The vehicle's name with its design overrides (vehicles.design.variant_name)."""
+        from vehicles.design import variant_name
+
+        return variant_name(self.name, self.design)
 
 
 @dataclass(frozen=True)
@@ -94,6 +102,11 @@ class UncertaintySpec:
 
 
 @dataclass(frozen=True)
+class DesignSpec:
+    sweep: dict[str, tuple[float, ...]] = field(default_factory=dict)  # one parameter: its values (det.sweep)
+
+
+@dataclass(frozen=True)
 class Study:
     path: Path  # the study file (resolved)
     study: StudyInfo
@@ -104,6 +117,7 @@ class Study:
     outcomes: Thresholds = Thresholds()
     run: RunSpec = RunSpec()
     uncertainty: UncertaintySpec = UncertaintySpec()
+    design: DesignSpec = DesignSpec()
 
     def error(self, key: str, what: str) -> StudyError:
         """A StudyError for ``key`` (dotted, e.g. ``branching.phase_intervals.cruise``)."""
@@ -224,7 +238,7 @@ _KEYS: dict[str, dict[str, tuple[str, Any]]] = {
         "description": ("description", _any_str),
         "seed": ("seed", _int(0)),
     },
-    "vehicle": {"name": ("name", _str(_NAME, "letters, digits, _ . -"))},
+    "vehicle": {"name": ("name", _str(_NAME, "letters, digits, _ . -")), "design": ("design", "numbers")},
     "mission": {
         "name": ("name", _str(_MISSION, "ndarc | ndarc:leg2 | hover:SECONDS")),
         "wind": ("wind", _str()),
@@ -280,6 +294,7 @@ _KEYS: dict[str, dict[str, tuple[str, Any]]] = {
         "rate_samples": ("rate_samples", _int(0, 1_000_000)),
         "parameters": ("parameters", "parameters"),
     },
+    "design": {"sweep": ("sweep", "sweep")},
 }
 _CLASSES = {
     "study": StudyInfo,
@@ -290,6 +305,7 @@ _CLASSES = {
     "outcomes": Thresholds,
     "run": RunSpec,
     "uncertainty": UncertaintySpec,
+    "design": DesignSpec,
 }
 _REQUIRED = ("study", "vehicle", "mission")
 
@@ -348,6 +364,31 @@ def _int_table(key: str, value: Any, err) -> dict[str, int]:
     return out
 
 
+def _float_table(key: str, value: Any, err) -> dict[str, float]:
+    """A table of name = finite number (design overrides)."""
+    if not isinstance(value, dict):
+        raise err(key, "expected a table of parameter = number")
+    out = {}
+    for k, x in value.items():
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            raise err(f"{key}.{k}", f"expected a finite number, got {x!r}")
+        out[k] = float(x)
+    return out
+
+
+def _sweep(key: str, value: Any, err) -> dict[str, tuple[float, ...]]:
+    """One design parameter = a list of at least two distinct finite numbers."""
+    if not isinstance(value, dict) or len(value) != 1:
+        raise err(key, "expected one parameter = [values], e.g. { battery_energy_kwh = [400, 552, 700] }")
+    (name, xs), = value.items()
+    if not isinstance(xs, list) or len(xs) < 2:
+        raise err(f"{key}.{name}", "expected a list of at least two values")
+    vals = _float_table(f"{key}.{name}", dict(enumerate(xs)), err).values()
+    if len(set(vals)) != len(xs):
+        raise err(f"{key}.{name}", "values must be distinct")
+    return {name: tuple(vals)}
+
+
 def _parameters(key: str, value: Any, err) -> ParameterSampling:
     try:
         return parse_parameters(value, _int(0))
@@ -371,6 +412,10 @@ def _section(name: str, table: Any, path: Path, text: str) -> Any:
                 kwargs[attr] = tuple(_resolve_path(p, path.parent) for p in _str_list(value))
             elif conv == "table":
                 kwargs[attr] = _int_table(f"{name}.{key}", value, err)
+            elif conv == "numbers":
+                kwargs[attr] = _float_table(f"{name}.{key}", value, err)
+            elif conv == "sweep":
+                kwargs[attr] = _sweep(f"{name}.{key}", value, err)
             elif conv == "parameters":
                 kwargs[attr] = _parameters(f"{name}.{key}", value, err)
             else:
@@ -489,6 +534,8 @@ def dump_study(study: Study) -> str:
     out: list[str] = [f"# resolved from {study.path}"]
     for name, spec in _KEYS.items():
         obj, tables = getattr(study, name), []
+        if name == "design" and not obj.sweep:  # a study without a sweep reads as before sweeps
+            continue
         out.append(f"\n[{name}]")
         for key, (attr, _) in spec.items():
             v = getattr(obj, attr)
@@ -499,7 +546,8 @@ def dump_study(study: Study) -> str:
                     tables.append((key, v))
                 continue
             if isinstance(v, dict):
-                tables.append((key, v))
+                if v or (name, key) != ("vehicle", "design"):  # no overrides: as before variants
+                    tables.append((key, v))
                 continue
             out.append(f"{key} = {_toml_value(math.degrees(v) if key.endswith(('_deg', '_deg_s')) else v)}")
         for key, table in tables:

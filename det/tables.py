@@ -73,7 +73,8 @@ def _manifest(
     err = outcome == int(Outcome.SIM_ERROR)
     return {
         "study": ctx.study.study.name,
-        "vehicle": ctx.study.vehicle.name,
+        "vehicle": ctx.study.vehicle.variant,
+        "design": dict(ctx.study.vehicle.design),
         "mission": ctx.study.mission.name,
         "seed": ctx.study.study.seed,
         "complete": True,

@@ -84,6 +84,12 @@ def _hover_ct(s: VehicleSpec) -> float:
     return s.gross_mass * atmosphere.G0 / s.n_rotors / (float(rho0) * np.pi * s.radius**2 * s.tip_speed**2)
 
 
+def calibrated_profile_drag(s: VehicleSpec) -> float:
+    """Blade section cd0 [-] for which the hover figure of merit, kappa and cd0 in the blade-element
+    momentum power C_P = kappa C_T^1.5 / sqrt(2) + solidity cd0 / 8, is s.figure_of_merit."""
+    return float(8.0 / s.solidity * _hover_ct(s) ** 1.5 / np.sqrt(2.0) * (1.0 / s.figure_of_merit - s.kappa))
+
+
 def rotor_params(s: VehicleSpec) -> RotorParams:
     """Rotor i (1-based) at azimuth (2 i - 1) 180 deg / n from the nose, clockwise seen from
     above: 1 front-right, then round to the front-left (the quadrotor's 1 front-right, 2 rear-right,
@@ -93,7 +99,7 @@ def rotor_params(s: VehicleSpec) -> RotorParams:
     x_ring, ys = s.hub_ring_radius * np.cos(az), s.hub_ring_radius * np.sin(az)
     xs = x_ring - s.cg_forward
     zs = -d * (s.hub_height + s.rear_rise * (x_ring < -1e-9))
-    cd0 = 8.0 / s.solidity * _hover_ct(s) ** 1.5 / np.sqrt(2.0) * (1.0 / s.figure_of_merit - s.kappa)
+    cd0 = calibrated_profile_drag(s) if s.profile_drag is None else s.profile_drag
     chord = s.solidity * np.pi * s.radius / s.n_blades
     blade_inertia = 1.225 * s.lift_slope * chord * s.radius**4 / s.lock
     one = np.ones(n)

@@ -82,6 +82,9 @@ class VehicleSpec:
     direct_drive: bool = False  # motors on the rotor shafts (no reduction gearbox, no gearbox slots)
     max_speed_ratio: float = 1.0  # rpm control: highest commanded rotor speed over omega_nominal [-]
     min_speed_ratio: float = 1.0  # rpm control: lowest commanded rotor speed of a running rotor [-]
+    profile_drag: float | None = None  # blade section cd0 [-]; None: calibrated so that the hover
+    #   figure of merit is figure_of_merit (vehicles.build.calibrated_profile_drag); a design variant
+    #   keeps its base's (vehicles.design): the same blades
     speed_loop_bandwidth: float = 8.0  # [rad/s] motor speed loop; the quads' 8 rad/s master loop gives
     #   0.31 % droop on a motor loss (measured when it was designed)
 

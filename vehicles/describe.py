@@ -41,6 +41,7 @@ SPEC_KEYS = {
     "eta_clutch": "eta_clutch",
     "eta_cross": "eta_cross",
     "battery_energy": "battery_energy_J",
+    "profile_drag": "blade_cd0",
     "hub_inertia": "hub_inertia_kg_m2",
     "leg_length": "leg_length_m",
     "cruise_height": "cruise_height_m",

@@ -1,0 +1,81 @@
+"""Design sweeps: ``[design] sweep = { parameter = [values] }`` runs the study once per value of
+one design parameter (vehicles.design), each a variant re-trimmed and redesigned, each in its
+own run folder ``<out>/<parameter>=<value>``, and tabulates every class per flight and per
+flight hour against the value (``sweep.parquet`` in ``<out>``; docs/parquet.md).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import pandas as pd
+import pyarrow as pa
+
+from det.results import write_parquet
+from det.study import DesignSpec, Study
+
+SWEEP_FILE = "sweep.parquet"
+CLASSES = ("minor", "major", "critical", "catastrophic")
+
+
+def folder(parameter: str, value: float) -> str:
+    """A value's run folder name, e.g. ``battery_energy_kwh=400``."""
+    return f"{parameter}={value:g}"
+
+
+def variants(study: Study) -> list[tuple[float, Study]]:
+    """(value, the study of that variant) for each value of the sweep: the vehicle's design with
+    the parameter set, no sweep, the study named after the value."""
+    (parameter, values), = study.design.sweep.items()
+    out = []
+    for v in values:
+        vehicle = dataclasses.replace(study.vehicle, design={**study.vehicle.design, parameter: v})
+        info = dataclasses.replace(study.study, name=f"{study.study.name}_{folder(parameter, v)}")
+        out.append((v, dataclasses.replace(study, study=info, vehicle=vehicle, design=DesignSpec())))
+    return out
+
+
+def table(parameter: str, runs: list[tuple[float, Path]]) -> pd.DataFrame:
+    """One row per value and class: the run's summary (probability per flight and per FH, the
+    time-grid bound) with the unresolved mass (pruned + truncated + errored: any class may hold
+    it), the variant's gross mass, and the rate-uncertainty band where the run sampled rates."""
+    rows = []
+    for value, run in runs:
+        summary = pd.read_parquet(run / "summary.parquet").set_index("outcome")
+        manifest = json.loads((run / "manifest.json").read_text())
+        unresolved = sum(float(summary.loc[k, "probability_per_flight"]) for k in ("pruned", "truncated", "sim_error")
+                         if k in summary.index)
+        band = pd.read_parquet(run / "uncertainty.parquet").set_index("outcome") \
+            if (run / "uncertainty.parquet").exists() else None
+        hours = float(manifest["mission_time_s"]) / 3600.0
+        for cls in CLASSES:
+            s = summary.loc[cls]
+            rows.append({
+                "parameter": parameter, "value": value, "vehicle": manifest["vehicle"], "outcome": cls,
+                "gross_mass_kg": float(manifest.get("vehicle_params", {}).get("gross_mass_kg", float("nan"))),
+                "probability_per_flight": float(s["probability_per_flight"]),
+                "probability_per_fh": float(s["probability_per_fh"]),
+                "discretisation_bound": float(s["discretisation_bound"]),
+                "unresolved_per_flight": unresolved,
+                "bound_per_fh": (float(s["probability_per_flight"]) + float(s["discretisation_bound"]) + unresolved) / hours,
+                "target_per_fh": float(s["target_per_fh"]),
+                "p05_per_fh": float(band.loc[cls, "p05_per_fh"]) if band is not None else float("nan"),
+                "p95_per_fh": float(band.loc[cls, "p95_per_fh"]) if band is not None else float("nan"),
+                "run": str(run),
+            })
+    return pd.DataFrame(rows)
+
+
+def write(out: Path, frame: pd.DataFrame) -> Path:
+    """``sweep.parquet`` in ``out`` (atomic)."""
+    path = Path(out) / SWEEP_FILE
+    write_parquet(path, pa.Table.from_pandas(frame, preserve_index=False))
+    return path
+
+
+def lines(frame: pd.DataFrame) -> list[str]:
+    """The table as the CLI prints it: per value, each class per FH."""
+    wide = frame.pivot(index="value", columns="outcome", values="probability_per_fh")[list(CLASSES)]
+    head = f"{frame['parameter'].iloc[0]:>28} " + " ".join(f"{c:>13}" for c in CLASSES) + "   [1/FH]"
+    return [head] + [f"{v:>28g} " + " ".join(f"{wide.loc[v, c]:>13.3g}" for c in CLASSES) for v in wide.index]

@@ -1,0 +1,135 @@
+"""Design variants (vehicles.design), their study keys ([vehicle.design], [design] sweep) and a
+sweep flown end to end (det.sweep, reports.sweep)."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from det.cli import main
+from det.study import StudyError, dump_study, parse_study
+from vehicles import build, design, registry
+
+BASE = """[study]
+name = "v"
+
+[vehicle]
+name = "{vehicle}"
+{extra}
+[mission]
+name = "hover:20"
+
+[faults]
+include = ["motor1.no_torque"]
+
+[branching]
+intervals = 1
+max_depth = 1
+"""
+
+
+def test_a_smaller_battery_takes_its_pack_mass_off_at_400_wh_per_kg():
+    base = registry.spec("quad_electric")
+    v = registry.spec("quad_electric[battery_energy_kwh=400.0]")
+    assert v.name == "quad_electric[battery_energy_kwh=400.0]" and v is registry.spec(v.name)
+    assert v.battery_energy == pytest.approx(400 * 3.6e6)
+    assert base.gross_mass - v.gross_mass == pytest.approx(152e3 / 400.0)  # 152 kWh at 400 Wh/kg
+    assert v.motors == base.motors and v.radius == base.radius
+
+
+def test_motor_overrides_resize_every_drive_and_the_gross_mass():
+    base = registry.spec("octo_vrpm")
+    torque = base.motors.mcp / base.motors.rated_speed
+    v = design.variant(base, {"motor_continuous_torque_nm": 1.5 * torque, "motor_peak_ratio": 2.0})
+    assert v.motors.mcp == pytest.approx(1.5 * base.motors.mcp)
+    assert v.motors.irp == pytest.approx(2.0 * v.motors.mcp)
+    assert v.gross_mass - base.gross_mass == pytest.approx(8 * (v.motors.irp - base.motors.irp) / 10e3)
+    assert design.parse_variant(v.name) == ("octo_vrpm", {"motor_continuous_torque_nm": 1.5 * torque,
+                                                          "motor_peak_ratio": 2.0})
+    # the gross mass, given, replaces the re-sized one
+    w = design.variant(base, {"motor_peak_ratio": 2.0, "gross_mass_kg": base.gross_mass})
+    assert w.gross_mass == base.gross_mass
+
+
+def test_an_override_the_vehicle_lacks_or_out_of_range_is_refused():
+    quad = registry.spec("quad_electric")
+    with pytest.raises(design.DesignError, match="has no variable RPM"):
+        design.variant(quad, {"max_speed_ratio": 1.3})
+    with pytest.raises(design.DesignError, match="outside 0.25-4 x"):
+        design.variant(quad, {"battery_energy_kwh": 5000.0})
+    with pytest.raises(design.DesignError, match="not a design parameter"):
+        design.variant(quad, {"battery_kwh": 500.0})
+    with pytest.raises(design.DesignError, match="outside 1-2"):
+        design.variant(registry.spec("octo_vrpm"), {"max_speed_ratio": 0.9})
+    with pytest.raises(ValueError, match="malformed"):
+        registry.spec("quad_electric[battery_energy_kwh=400")
+
+
+def test_a_heavier_variant_is_retrimmed_at_the_power_momentum_theory_gives():
+    """Hover power is induced, kappa x the ideal T^1.5 / sqrt(2 rho A) (momentum theory), plus
+    profile, constant at the same tip speed and blades: with the base's figure of merit
+    FM = P_ideal / P, 10 % more weight asks kappa FM x 1.1^1.5 + (1 - kappa FM) of the power
+    (the blades keep their drag: the variant does not recalibrate it to hold FM)."""
+    base = registry.spec("quad_electric")
+    heavy = design.variant(base, {"gross_mass_kg": 1.1 * base.gross_mass})
+    assert heavy.profile_drag == pytest.approx(build.calibrated_profile_drag(base))
+    p0, p1 = build.trim_schedule(base)[0].power, build.trim_schedule(heavy)[0].power
+    share = base.kappa * base.figure_of_merit
+    assert p1 / p0 == pytest.approx(share * 1.1 ** 1.5 + (1 - share), rel=0.005)
+    assert p1 / p0 < 1.1 ** 1.5 - 0.02
+
+
+def test_design_keys_are_read_checked_and_written_back(tmp_path):
+    path = tmp_path / "s.toml"
+    text = BASE.format(vehicle="quad_electric", extra="\n[vehicle.design]\nbattery_energy_kwh = 400\n")
+    s = parse_study(text, path)
+    assert s.vehicle.design == {"battery_energy_kwh": 400.0}
+    assert s.vehicle.variant == "quad_electric[battery_energy_kwh=400.0]"
+    assert "[vehicle.design]\nbattery_energy_kwh = 400.0" in dump_study(s)
+    plain = parse_study(BASE.format(vehicle="quad_electric", extra=""), path)
+    assert "design" not in dump_study(plain).split("\n", 1)[1]  # without variants it reads (and resumes) as before
+    bad = BASE.format(vehicle="quad_electric", extra="\n[vehicle.design]\nbattery_energy_kwh = \"big\"\n")
+    with pytest.raises(StudyError, match=r"s.toml:8: \[vehicle.design.battery_energy_kwh\] expected a finite number"):
+        parse_study(bad, path)
+    for sweep, what in (("{ battery_energy_kwh = [400] }", "at least two"),
+                        ("{ battery_energy_kwh = [400, 400] }", "distinct"),
+                        ("{ battery_energy_kwh = [400, 500], gross_mass_kg = [1, 2] }", "one parameter")):
+        with pytest.raises(StudyError, match=what):
+            parse_study(BASE.format(vehicle="quad_electric", extra="") + f"\n[design]\nsweep = {sweep}\n", path)
+
+
+def test_a_sweep_value_the_vehicle_cannot_take_stops_before_any_flight(tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text(BASE.format(vehicle="quad_electric", extra="") + "\n[design]\nsweep = { max_speed_ratio = [1.1, 1.2] }\n")
+    assert main(["run", str(path), "--out", str(tmp_path / "out"), "--no-report"]) == 2
+    err = capsys.readouterr().err
+    assert "s.toml:18: [design.sweep.max_speed_ratio] vehicle 'quad_electric' has no variable RPM" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_sweep_flies_one_variant_per_value_and_tabulates_them(tmp_path, capsys):
+    """Two gross masses on a short hover: each its own run folder (manifest naming the variant,
+    its re-sized numbers), the sweep table with every class per value and its bound, the figure."""
+    base = registry.spec("quad_electric")
+    masses = [round(0.95 * base.gross_mass), round(1.05 * base.gross_mass)]
+    path = tmp_path / "s.toml"
+    path.write_text(BASE.format(vehicle="quad_electric", extra="")
+                    + f"\n[design]\nsweep = {{ gross_mass_kg = [{masses[0]}, {masses[1]}] }}\n")
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out), "--no-report"]) == 0
+    printed = capsys.readouterr().out
+    assert "gross_mass_kg" in printed and "catastrophic" in printed
+    frame = pd.read_parquet(out / "sweep.parquet")
+    assert sorted(frame["value"].unique()) == masses
+    assert set(frame["outcome"]) == {"minor", "major", "critical", "catastrophic"}
+    assert np.all(frame["bound_per_fh"] >= frame["probability_per_fh"])
+    for m in masses:
+        run = out / f"gross_mass_kg={m:g}"
+        manifest = json.loads((run / "manifest.json").read_text())
+        assert manifest["vehicle"] == f"quad_electric[gross_mass_kg={float(m)!r}]"
+        assert manifest["vehicle_params"]["gross_mass_kg"] == pytest.approx(m)
+        assert manifest["design"] == {"gross_mass_kg": m}
+        assert f"--out {run}" in manifest["command"] and "study.toml" in manifest["command"]
+        assert frame[frame["value"] == m]["gross_mass_kg"].iloc[0] == pytest.approx(m)
+    assert (out / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
