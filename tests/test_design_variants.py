@@ -1,13 +1,14 @@
 """Design variants (vehicles.design), their study keys ([vehicle.design], [design] sweep) and a
 sweep flown end to end (det.sweep, reports.sweep)."""
 
+import importlib
 import json
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from det.cli import main
+from uam_det.cli import main
 from det.study import StudyError, dump_study, parse_study
 from vehicles import build, design, registry
 
@@ -31,6 +32,7 @@ max_depth = 1
 
 def test_a_smaller_battery_takes_its_pack_mass_off_at_400_wh_per_kg():
     base = registry.spec("quad_electric")
+    assert base is importlib.import_module("vehicles.quad_electric").SPEC  # no overrides: the vehicle itself
     v = registry.spec("quad_electric[battery_energy_kwh=400.0]")
     assert v.name == "quad_electric[battery_energy_kwh=400.0]" and v is registry.spec(v.name)
     assert v.battery_energy == pytest.approx(400 * 3.6e6)

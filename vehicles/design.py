@@ -133,7 +133,10 @@ def check(s: VehicleSpec, key: str, value: float) -> None:
 
 
 def variant(s: VehicleSpec, overrides: dict[str, float]) -> VehicleSpec:
-    """Vehicle ``s`` with ``overrides`` {key: value} applied (each checked), named as a variant."""
+    """Vehicle ``s`` with ``overrides`` {key: value} applied (each checked), named as a variant
+    (``s`` itself without overrides)."""
+    if not overrides:
+        return s
     for key, value in overrides.items():
         check(s, key, value)
     out = s
@@ -145,7 +148,7 @@ def variant(s: VehicleSpec, overrides: dict[str, float]) -> VehicleSpec:
     name = variant_name(s.name, overrides)
     cd0 = calibrated_profile_drag(s) if s.profile_drag is None else s.profile_drag  # the base's blades
     return dataclasses.replace(out, name=name, description=f"{s.description}; variant {name[len(s.name):]}",
-                               profile_drag=cd0 if overrides else s.profile_drag)
+                               profile_drag=cd0)
 
 
 def variant_name(base: str, overrides: dict[str, float]) -> str:
