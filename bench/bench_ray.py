@@ -29,7 +29,7 @@ import numpy as np  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
 import ray  # noqa: E402
 
-from det import cli  # noqa: E402
+from uam_det import cli  # noqa: E402
 from det.engine import run_study  # noqa: E402
 from det.progress import NoProgress  # noqa: E402
 from det.schema import METRICS  # noqa: E402

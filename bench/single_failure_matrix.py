@@ -18,7 +18,7 @@ import json
 import time
 from pathlib import Path
 
-from det import cli
+from uam_det import cli
 from reports import single_failures as sf
 from reports.run_folder import load_run
 

@@ -42,7 +42,7 @@ def leg2():
 
 @pytest.fixture
 def det_cli_env(monkeypatch):
-    """det.cli.main sets JAX variables with setdefault; keep them out of the test process."""
+    """uam_det.cli.main sets JAX variables with setdefault; keep them out of the test process."""
     monkeypatch.setenv("XLA_FLAGS", os.environ.get("XLA_FLAGS", ""))
     monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", "")
     monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")

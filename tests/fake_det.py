@@ -52,7 +52,7 @@ def prebuilt(sim, slots: int):
 
 def main(argv: list[str]) -> int:
     import det.runner
-    from det import cli
+    from uam_det import cli
 
     det.runner.JaxSimulator = SlowFakeSim
     return cli.main(["run", *argv, "--no-report"])

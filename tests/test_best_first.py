@@ -144,7 +144,7 @@ def test_the_planned_work_of_a_best_first_study_is_capped_by_max_branches():
 def test_det_run_says_how_best_first_ended(tmp_path, monkeypatch, det_cli_env, capsys):
     """`det run` (on the fake simulator) prints why best-first stopped and what it left."""
     import det.runner
-    from det import cli
+    from uam_det import cli
     from tests.fake_det import SlowFakeSim
 
     monkeypatch.setenv("FAKE_DET_DELAY_S", "0")

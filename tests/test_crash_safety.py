@@ -20,7 +20,8 @@ import pyarrow.parquet as pq
 import pytest
 
 import det.runner
-from det import cli, results
+from det import results
+from uam_det import cli
 from det.results import RunStore
 from tests.fake_det import SlowFakeSim
 

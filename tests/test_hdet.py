@@ -15,7 +15,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from det.cli import main
+from uam_det.cli import main
 from det.engine import run_study
 from det.progress import NoProgress
 from det.study import StudyError, load_study, parse_study

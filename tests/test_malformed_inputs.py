@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from det import cli as det_cli
+from uam_det import cli as det_cli
 from det.study import load_study
 from fault_catalog import cli as fc_cli
 from tests.test_catalog import HEADER, row

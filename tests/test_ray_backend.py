@@ -22,7 +22,8 @@ import pytest
 
 ray = pytest.importorskip("ray", reason="ray is not installed: pip install -e '.[ray]'")
 
-from det import cli, runner  # noqa: E402
+from det import runner  # noqa: E402
+from uam_det import cli  # noqa: E402
 from det.engine import run_study  # noqa: E402
 from det.progress import NoProgress  # noqa: E402
 from det.ray_backend import RaySimulator  # noqa: E402

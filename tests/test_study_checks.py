@@ -14,7 +14,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from det import cli as det_cli
+from uam_det import cli as det_cli
 from det import workload
 from det.engine import run_study
 from det.progress import NoProgress
@@ -142,7 +142,7 @@ def test_name_errors_are_found_without_starting_jax(tmp_path):
         folder.mkdir()
         paths.append(str(_write(folder, BAD[case][0])))
     code = (
-        "import sys\nfrom det.cli import main\n"
+        "import sys\nfrom uam_det.cli import main\n"
         f"codes = [main(['run', p, '--out', p + '.out']) for p in {paths!r}]\n"
         "print(codes, 'jax' in sys.modules)\n"
     )

@@ -9,7 +9,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from det import cli
+from uam_det import cli
 from det.engine import run_study
 from det.progress import NoProgress
 from det.study import UncertaintySpec, load_study
