@@ -50,7 +50,7 @@ from det.preflight import check_depth, check_phases, selected
 from det.progress import Progress, make_progress
 from det.schema import METRICS
 from det.simulator import RunResult, Simulator
-from det.study import Study, dump_study
+from det.study import Study, StudyError, dump_study
 from det.tree import (
     Child,
     Plan,
@@ -244,6 +244,10 @@ def _save_times(ctx: Context, node: Node, horizon: float) -> np.ndarray:
     return np.where(may_pass(bound, cutoff), on, horizon)
 
 
+class NominalFlightError(StudyError):
+    """The vehicle cannot fly the study's mission without a fault: no tree is built on it."""
+
+
 def _classify(nodes: list[Node], res: dict[str, np.ndarray], ctx: Context):
     c = classify(
         {n: res[n] for n, _, _ in METRICS},
@@ -253,6 +257,14 @@ def _classify(nodes: list[Node], res: dict[str, np.ndarray], ctx: Context):
         ctx.study.outcomes,
     )
     root = np.array([nd.depth == 0 for nd in nodes])
+    lost = np.flatnonzero(root & np.isin(c.outcome, (int(Outcome.CATASTROPHIC), int(Outcome.SIM_ERROR))))
+    if lost.size:  # e.g. a design variant whose rotor-speed ceiling leaves no margin in the descent
+        i = int(lost[0])
+        raise NominalFlightError(
+            ctx.study.path, None, "vehicle",
+            f"the nominal flight (no fault) of {ctx.study.vehicle.variant} on the {ctx.study.mission.name} mission "
+            f"ends {Outcome(int(c.outcome[i])).name.lower()} ({c.decided_by[i]}, t = {float(res['t_end'][i]):.0f} s): "
+            "a vehicle that cannot fly the mission has no fault tree to build")
     c.outcome[root], c.decided_by[root], c.exceedance[root] = int(Outcome.NONE), "no fault", 0.0
     return c
 

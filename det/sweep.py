@@ -36,11 +36,15 @@ def variants(study: Study) -> list[tuple[float, Study]]:
     return out
 
 
-def table(parameter: str, runs: list[tuple[float, Path]]) -> pd.DataFrame:
+def table(parameter: str, runs: list[tuple[float, Path]], cannot: dict[float, str] | None = None) -> pd.DataFrame:
     """One row per value and class: the run's summary (probability per flight and per FH, the
     time-grid bound) with the unresolved mass (pruned + truncated + errored: any class may hold
-    it), the variant's gross mass, and the rate-uncertainty band where the run sampled rates."""
-    rows = []
+    it), the variant's gross mass, and the rate-uncertainty band where the run sampled rates.
+    ``cannot``: {value: why} for the values whose nominal flight does not fly the mission (no
+    run; their probabilities are null, ``flies_mission`` false)."""
+    nan = float("nan")
+    rows = [{"parameter": parameter, "value": v, "outcome": cls, "flies_mission": False, "note": why}
+            for v, why in (cannot or {}).items() for cls in CLASSES]
     for value, run in runs:
         summary = pd.read_parquet(run / "summary.parquet").set_index("outcome")
         manifest = json.loads((run / "manifest.json").read_text())
@@ -53,6 +57,7 @@ def table(parameter: str, runs: list[tuple[float, Path]]) -> pd.DataFrame:
             s = summary.loc[cls]
             rows.append({
                 "parameter": parameter, "value": value, "vehicle": manifest["vehicle"], "outcome": cls,
+                "flies_mission": True, "note": "",
                 "gross_mass_kg": float(manifest.get("vehicle_params", {}).get("gross_mass_kg", float("nan"))),
                 "probability_per_flight": float(s["probability_per_flight"]),
                 "probability_per_fh": float(s["probability_per_fh"]),
@@ -64,7 +69,17 @@ def table(parameter: str, runs: list[tuple[float, Path]]) -> pd.DataFrame:
                 "p95_per_fh": float(band.loc[cls, "p95_per_fh"]) if band is not None else float("nan"),
                 "run": str(run),
             })
-    return pd.DataFrame(rows)
+    frame = pd.DataFrame(rows, columns=COLUMNS)
+    return frame.sort_values(["value", "outcome"], key=_class_order, kind="stable").reset_index(drop=True)
+
+
+COLUMNS = ("parameter", "value", "vehicle", "outcome", "flies_mission", "note", "gross_mass_kg",
+           "probability_per_flight", "probability_per_fh", "discretisation_bound", "unresolved_per_flight",
+           "bound_per_fh", "target_per_fh", "p05_per_fh", "p95_per_fh", "run")
+
+
+def _class_order(col: pd.Series) -> pd.Series:
+    return col.map(CLASSES.index) if col.name == "outcome" else col
 
 
 def write(out: Path, frame: pd.DataFrame) -> Path:
@@ -77,5 +92,7 @@ def write(out: Path, frame: pd.DataFrame) -> Path:
 def lines(frame: pd.DataFrame) -> list[str]:
     """The table as the CLI prints it: per value, each class per FH."""
     wide = frame.pivot(index="value", columns="outcome", values="probability_per_fh")[list(CLASSES)]
+    flies = frame.groupby("value")["flies_mission"].all()
     head = f"{frame['parameter'].iloc[0]:>28} " + " ".join(f"{c:>13}" for c in CLASSES) + "   [1/FH]"
-    return [head] + [f"{v:>28g} " + " ".join(f"{wide.loc[v, c]:>13.3g}" for c in CLASSES) for v in wide.index]
+    return [head] + [f"{v:>28g} " + (" ".join(f"{wide.loc[v, c]:>13.3g}" for c in CLASSES) if flies[v]
+                                     else "   cannot fly the mission without a fault") for v in wide.index]

@@ -1,6 +1,7 @@
 """The figure of a design sweep (det.sweep): each class's probability per flight hour against
 the swept parameter, with its bound (flown + time-grid bound + unresolved mass), its
-rate-uncertainty band (5-95 %) where the runs sampled rates, and its certification target."""
+rate-uncertainty band (5-95 %) where the runs sampled rates, and its certification target; a
+value whose nominal flight does not fly the mission is a grey bar."""
 from __future__ import annotations
 
 import base64
@@ -28,7 +29,10 @@ def sweep_figure(frame: pd.DataFrame, out: Path) -> Path:
         ax.plot(x, rows["bound_per_fh"], "v--", color=colour, alpha=0.6, label="bound")
         if rows["p05_per_fh"].notna().all():
             ax.fill_between(x, rows["p05_per_fh"], rows["p95_per_fh"], color=colour, alpha=0.2, label="rates 5-95 %")
-        ax.axhline(float(rows["target_per_fh"].iloc[0]), color="k", lw=0.8, ls=":", label="target")
+        ax.axhline(float(frame["target_per_fh"][frame["outcome"] == cls].max()), color="k", lw=0.8, ls=":",
+                   label="target")
+        for v in rows.loc[~rows["flies_mission"].astype(bool), "value"]:
+            ax.axvline(v, color="#9e9e9e", lw=6, alpha=0.4, label="cannot fly the mission")
         ax.set_yscale("log")
         ax.set_title(cls)
         ax.set_xlabel(parameter)

@@ -135,3 +135,14 @@ def test_a_sweep_flies_one_variant_per_value_and_tabulates_them(tmp_path, capsys
         assert f"--out {run}" in manifest["command"] and "study.toml" in manifest["command"]
         assert frame[frame["value"] == m]["gross_mass_kg"].iloc[0] == pytest.approx(m)
     assert (out / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # a value whose nominal flight cannot fly the mission is a row of its own, drawn as such
+    from det import sweep
+    from reports.sweep import sweep_figure
+
+    runs = [(float(m), out / f"gross_mass_kg={m:g}") for m in masses]
+    frame = sweep.table("gross_mass_kg", runs, {4000.0: "the nominal flight ends catastrophic"})
+    lost = frame[frame["value"] == 4000.0]
+    assert len(lost) == 4 and not lost["flies_mission"].any() and lost["probability_per_fh"].isna().all()
+    assert frame["flies_mission"].sum() == 8 and list(frame["value"]) == sorted(frame["value"])
+    assert sweep.lines(frame)[-1].endswith("cannot fly the mission without a fault")
+    assert sweep_figure(frame, tmp_path).exists()

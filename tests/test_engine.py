@@ -289,3 +289,23 @@ def test_depth_limit_mass_is_counted_as_truncated(tmp_path):
     parent = row[row.branch_id.isin(b2.parent_id)].iloc[0]
     assert parent.abs_probability - parent.leaf_probability == pytest.approx(one.abs_probability * -math.expm1(-h),
                                                                              rel=1e-9)
+
+
+class LostWithoutFault(FakeSim):
+    """A vehicle that loses control on its own (every branch rolls past 90 deg): a design variant
+    whose nominal flight cannot fly the mission."""
+
+    def run(self, states, t0, faults, save_times, record=None):
+        r = super().run(states, t0, faults, save_times, record)
+        r.metrics["max_attitude"][:] = 1.6
+        return r
+
+
+def test_a_vehicle_that_cannot_fly_the_mission_without_a_fault_builds_no_tree(tmp_path):
+    """Its no-fault flight would be 'none' by definition, and every fault's outcome would be
+    measured against a crash: the study stops after the nominal flight and says why."""
+    from det.engine import NominalFlightError
+
+    with pytest.raises(NominalFlightError, match=r"nominal flight \(no fault\).*ends catastrophic \(max_attitude"):
+        run(tmp_path, sim=LostWithoutFault())
+    assert not (tmp_path / "run" / "summary.parquet").exists()

@@ -46,14 +46,22 @@ def _sweep(args, study, out: Path) -> int:
     except (StudyError, InputError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    from det.engine import NominalFlightError
+
     (parameter, _), = study.design.sweep.items()
-    folders = [(v, out / sweep.folder(parameter, v)) for v, _ in runs]
-    for (_, variant), (_, sub) in zip(runs, folders):
+    folders, cannot = [], {}
+    for value, variant in runs:
+        sub = out / sweep.folder(parameter, value)
         # each run's command reruns that variant alone, from its resolved study.toml
         one = argparse.Namespace(**{**vars(args), "study": str(sub / "study.toml")})
-        if (code := _run_one(one, variant, sub)) != 0:
-            return code
-    frame = sweep.table(parameter, folders)
+        try:
+            if (code := _run_one(one, variant, sub, raise_nominal=True)) != 0:
+                return code
+            folders.append((value, sub))
+        except NominalFlightError as err:  # a design answer too: this value cannot fly the mission
+            print(f"{sweep.folder(parameter, value)}: {err.what}", flush=True)
+            cannot[value] = err.what
+    frame = sweep.table(parameter, folders, cannot)
     print(f"sweep: {sweep.write(out, frame)}")
     from reports.sweep import sweep_figure
 
@@ -62,8 +70,10 @@ def _sweep(args, study, out: Path) -> int:
     return 0
 
 
-def _run_one(args, study, out: Path) -> int:
-    """One study's run into ``out``: its checks, set-up, branches and report."""
+def _run_one(args, study, out: Path, raise_nominal: bool = False) -> int:
+    """One study's run into ``out``: its checks, set-up, branches and report. With
+    ``raise_nominal``, a nominal flight that does not fly the mission raises
+    (det.engine.NominalFlightError) instead of exiting 2."""
     import time
 
     from det.preflight import preflight
@@ -104,6 +114,10 @@ def _run_one(args, study, out: Path) -> int:
         work = _plan_work(study, sim, list(cat.modes))
         return _fly(args, study, sim, cat, out, setup_s, work)
     except StudyError as err:
+        from det.engine import NominalFlightError  # (JAX is loaded by now: the set-up ran)
+
+        if raise_nominal and isinstance(err, NominalFlightError):
+            raise
         print(f"error: {err}", file=sys.stderr)
         return 2
     finally:
