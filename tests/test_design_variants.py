@@ -40,6 +40,14 @@ def test_a_smaller_battery_takes_its_pack_mass_off_at_400_wh_per_kg():
     assert v.motors == base.motors and v.radius == base.radius
 
 
+def test_det_vehicles_lists_each_vehicles_design_parameters(capsys):
+    assert main(["vehicles"]) == 0
+    out = capsys.readouterr().out
+    assert "[vehicle.design] battery_energy_kwh = 552, motor_continuous_torque_nm = 99.07" in out
+    assert "max_speed_ratio = 1.4" in out  # the variable-RPM vehicles
+    assert design.values(registry.spec("quad_turboshaft")).keys() == {"rotor_radius_m", "gross_mass_kg"}
+
+
 def test_motor_overrides_resize_every_drive_and_the_gross_mass():
     base = registry.spec("octo_vrpm")
     torque = base.motors.mcp / base.motors.rated_speed

@@ -280,12 +280,13 @@ def _write_plots(df, manifest: dict, folder: Path) -> list[Path]:
 
 
 def cmd_vehicles(args) -> int:
-    from vehicles import registry
+    from vehicles import design, registry
 
     for name, s in registry.VEHICLES.items():
         print(f"{name}: {s.description}")
         print(f"  gross mass {s.gross_mass:.0f} kg, rotor radius {s.radius:.2f} m, tip speed {s.tip_speed:.0f} m/s,"
               f" {s.powertrain_summary()}, cruise {s.cruise_speed:.1f} m/s")
+        print("  [vehicle.design] " + ", ".join(f"{k} = {v:.4g}" for k, v in design.values(s).items()))
     return 0
 
 

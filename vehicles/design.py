@@ -114,6 +114,11 @@ PARAMETERS: dict[str, Parameter] = {
 ORDER = tuple(PARAMETERS)  # gross_mass_kg last: it overrides the others' re-sizing
 
 
+def values(s: VehicleSpec) -> dict[str, float]:
+    """The design parameters vehicle ``s`` has, with its own values (in the keys' units)."""
+    return {k: p.get(s) for k, p in PARAMETERS.items() if p.applies(s)}
+
+
 def check(s: VehicleSpec, key: str, value: float) -> None:
     """DesignError unless ``key`` is a parameter of vehicle ``s`` and ``value`` is in its range."""
     p = PARAMETERS.get(key)
