@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from det.results import write_text
+from det.sweep import SWEEP_FILE
 from reports.analysis import SEVERE
 from reports.compare_exports import table_png_uri, write_exports
 from reports.figures import OUTCOME_COLOURS, Figure, labelled, new_figure, to_data_uri
@@ -98,9 +99,24 @@ def _trees(runs: list[RunData]) -> str:
             f'<div class="det-trees">{cells}</div>')
 
 
+def expand_sweeps(run_dirs: list[str | Path]) -> list[Path]:
+    """The run folders named: a design sweep's folder (det.sweep: its sweep.parquet) stands for
+    the runs of its values, in the sweep's order."""
+    out: list[Path] = []
+    for d in map(Path, run_dirs):
+        table = d / SWEEP_FILE
+        if table.exists() and not (d / "manifest.json").exists():
+            runs = pd.read_parquet(table, columns=["run", "flies_mission"])
+            out += [Path(r) for r in dict.fromkeys(runs.loc[runs["flies_mission"], "run"])]
+        else:
+            out.append(d)
+    return out
+
+
 def build_comparison(run_dirs: list[str | Path], out: str | Path) -> Path:
-    """Write the comparison page of `run_dirs` to `out` (atomically), with its exports beside."""
-    runs = [load_run(d) for d in run_dirs]
+    """Write the comparison page of `run_dirs` to `out` (atomically), with its exports beside;
+    a design sweep's folder compares its values (expand_sweeps)."""
+    runs = [load_run(d) for d in expand_sweeps(run_dirs)]
     out = Path(out)
     table = comparison_table(runs)
     chart = _chart(table)

@@ -154,3 +154,7 @@ def test_a_sweep_flies_one_variant_per_value_and_tabulates_them(tmp_path, capsys
     assert frame["flies_mission"].sum() == 8 and list(frame["value"]) == sorted(frame["value"])
     assert sweep.lines(frame)[-1].endswith("cannot fly the mission without a fault")
     assert sweep_figure(frame, tmp_path).exists()
+    # det compare takes the sweep's folder for its values' runs (those written to sweep.parquet)
+    from reports.compare import expand_sweeps
+
+    assert expand_sweeps([out, runs[0][1]]) == [r for _, r in runs] + [runs[0][1]]
