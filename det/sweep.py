@@ -58,15 +58,15 @@ def table(parameter: str, runs: list[tuple[float, Path]], cannot: dict[float, st
             rows.append({
                 "parameter": parameter, "value": value, "vehicle": manifest["vehicle"], "outcome": cls,
                 "flies_mission": True, "note": "",
-                "gross_mass_kg": float(manifest.get("vehicle_params", {}).get("gross_mass_kg", float("nan"))),
+                "gross_mass_kg": float(manifest.get("vehicle_params", {}).get("gross_mass_kg", nan)),
                 "probability_per_flight": float(s["probability_per_flight"]),
                 "probability_per_fh": float(s["probability_per_fh"]),
                 "discretisation_bound": float(s["discretisation_bound"]),
                 "unresolved_per_flight": unresolved,
                 "bound_per_fh": (float(s["probability_per_flight"]) + float(s["discretisation_bound"]) + unresolved) / hours,
                 "target_per_fh": float(s["target_per_fh"]),
-                "p05_per_fh": float(band.loc[cls, "p05_per_fh"]) if band is not None else float("nan"),
-                "p95_per_fh": float(band.loc[cls, "p95_per_fh"]) if band is not None else float("nan"),
+                "p05_per_fh": float(band.loc[cls, "p05_per_fh"]) if band is not None else nan,
+                "p95_per_fh": float(band.loc[cls, "p95_per_fh"]) if band is not None else nan,
                 "run": str(run),
             })
     frame = pd.DataFrame(rows, columns=COLUMNS)
