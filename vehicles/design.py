@@ -53,8 +53,7 @@ class DesignError(ValueError):
 class Parameter:
     """One design number a study may change."""
 
-    doc: str  # what it is, with its unit
-    resizes: str  # what else changes with it
+    doc: str  # what it is, with its unit (what else it re-sizes: the module docstring)
     applies: Callable[[VehicleSpec], bool]  # the vehicle has it
     get: Callable[[VehicleSpec], float]  # its value on the vehicle, in the key's unit
     put: Callable[[VehicleSpec, float], VehicleSpec]  # the vehicle with it set (and re-sized)
@@ -86,32 +85,28 @@ def _peak(s: VehicleSpec, ratio: float) -> VehicleSpec:
     return _motors(s, s.motors.mcp, ratio * s.motors.mcp)
 
 
-PARAMETERS: dict[str, Parameter] = {
+PARAMETERS: dict[str, Parameter] = {  # in the order applied: gross_mass_kg last, overriding the re-sizing
     "battery_energy_kwh": Parameter(
-        "battery energy [kWh]", "gross mass, at 400 Wh/kg (pack basis)",
+        "battery energy [kWh]",
         lambda s: s.battery_energy is not None, lambda s: s.battery_energy / KWH, _battery, relative=(0.25, 4.0)),
     "motor_continuous_torque_nm": Parameter(
         "each drive's continuous torque at rated speed [N m] (peak keeps its ratio)",
-        "gross mass, motors at 10 kW/kg of peak power (EST)",
         _electric, lambda s: s.motors.mcp / s.motors.rated_speed, _torque, relative=(0.5, 3.0)),
     "motor_peak_ratio": Parameter(
         "each drive's peak (IRP, 30 min) over continuous (MCP) torque [-]",
-        "gross mass, motors at 10 kW/kg of peak power (EST)",
         _electric, lambda s: s.motors.irp / s.motors.mcp, _peak, absolute=(1.0, 3.0)),
     "max_speed_ratio": Parameter(
-        "variable RPM's highest rotor speed over nominal [-]", "nothing (EST: rotor and hub not re-sized)",
+        "variable RPM's highest rotor speed over nominal [-]",
         lambda s: s.thrust_control == "rpm", lambda s: s.max_speed_ratio,
         lambda s, r: dataclasses.replace(s, max_speed_ratio=r), absolute=(1.0, 2.0)),
     "rotor_radius_m": Parameter(
         "rotor radius [m] at the same tip speed and solidity",
-        "rotor speed, hub ring and inertias; not the mass (no rotor mass model: give gross_mass_kg)",
         lambda s: True, lambda s: s.radius, lambda s, r: dataclasses.replace(s, radius=r), relative=(0.5, 2.0)),
     "gross_mass_kg": Parameter(
-        "gross mass [kg], replacing the re-sized one", "inertias (radii of gyration)",
+        "gross mass [kg], replacing the re-sized one",
         lambda s: True, lambda s: s.gross_mass, lambda s, m: dataclasses.replace(s, gross_mass=m),
         relative=(0.5, 2.0)),
 }
-ORDER = tuple(PARAMETERS)  # gross_mass_kg last: it overrides the others' re-sizing
 
 
 def values(s: VehicleSpec) -> dict[str, float]:
@@ -125,8 +120,7 @@ def check(s: VehicleSpec, key: str, value: float) -> None:
     if p is None:
         raise DesignError(key, f"not a design parameter (known: {', '.join(PARAMETERS)})")
     if not p.applies(s):
-        known = [k for k, q in PARAMETERS.items() if q.applies(s)]
-        raise DesignError(key, f"vehicle {s.name!r} has no {p.doc} (its design parameters: {', '.join(known)})")
+        raise DesignError(key, f"vehicle {s.name!r} has no {p.doc} (its design parameters: {', '.join(values(s))})")
     if p.relative is not None:
         lo, hi = (f * p.get(s) for f in p.relative)
         rng = f"{p.relative[0]:g}-{p.relative[1]:g} x the vehicle's {p.get(s):.4g}"
@@ -145,7 +139,7 @@ def variant(s: VehicleSpec, overrides: dict[str, float]) -> VehicleSpec:
     for key, value in overrides.items():
         check(s, key, value)
     out = s
-    for key in ORDER:
+    for key in PARAMETERS:
         if key in overrides:
             out = PARAMETERS[key].put(out, float(overrides[key]))
     from vehicles.build import calibrated_profile_drag  # the models: only once a variant is built
