@@ -13,13 +13,13 @@ verdict per phase, and the study's wall time and rate (branch steps / s). The oc
 from __future__ import annotations
 
 import argparse
-import base64
 import json
 import time
 from pathlib import Path
 
 from uam_det import cli
 from reports import single_failures as sf
+from reports.figures import uri_bytes
 from reports.run_folder import load_run
 
 STUDY = """[study]
@@ -69,7 +69,7 @@ def report(vehicle: str, folder: Path, docs: Path, wall: float) -> None:
     cells = sf.matrix(sf.single_faults(data.branches))
     fig = sf.matrix_figure(cells, f"{vehicle}: single rotor-loss faults by phase")
     docs.mkdir(parents=True, exist_ok=True)
-    (docs / f"single_failures_{vehicle}.png").write_bytes(base64.b64decode(fig.uri.split(",", 1)[1]))
+    (docs / f"single_failures_{vehicle}.png").write_bytes(uri_bytes(fig.uri))
     manifest = json.loads((folder / "manifest.json").read_text())
     counts = cells["worst"].value_counts().to_dict()
     print(f"\n## {vehicle}: {len(data.branches) - 1} branches, {len(cells)} cells, worst class per cell {counts}")

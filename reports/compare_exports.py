@@ -10,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 
 from det.results import atomic_write
-from reports.figures import OUTCOME_COLOURS, new_figure, to_data_uri
+from reports.figures import OUTCOME_COLOURS, new_figure, to_data_uri, uri_bytes
 
 
 def table_png_uri(table: pd.DataFrame) -> str:
@@ -28,17 +28,13 @@ def table_png_uri(table: pd.DataFrame) -> str:
     return to_data_uri(fig)
 
 
-def _uri_bytes(uri: str) -> bytes:
-    return base64.b64decode(uri.split(",", 1)[1])
-
-
 def write_exports(out: Path, table: pd.DataFrame, chart_uri: str, table_uri: str) -> str:
     """Write OUT.csv, OUT_table.png and OUT_chart.png next to ``out``; the download links."""
     csv = table.to_csv(index=False, lineterminator="\n")
     files = {
         out.with_suffix(".csv"): ("text/csv", csv.encode()),
-        out.with_name(out.stem + "_table.png"): ("image/png", _uri_bytes(table_uri)),
-        out.with_name(out.stem + "_chart.png"): ("image/png", _uri_bytes(chart_uri)),
+        out.with_name(out.stem + "_table.png"): ("image/png", uri_bytes(table_uri)),
+        out.with_name(out.stem + "_chart.png"): ("image/png", uri_bytes(chart_uri)),
     }
     links = []
     for path, (mime, data) in files.items():

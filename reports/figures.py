@@ -72,6 +72,11 @@ def to_data_uri(fig) -> str:
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
+def uri_bytes(uri: str) -> bytes:
+    """The PNG bytes of a ``data:`` URI from to_data_uri (for a file beside the page)."""
+    return base64.b64decode(uri.split(",", 1)[1])
+
+
 def phase_segments(t: np.ndarray, phase: np.ndarray) -> list[tuple[str, float, float]]:
     """Contiguous (phase, t_start, t_end) runs of a phase column [s]."""
     if len(t) == 0:

@@ -4,7 +4,6 @@ rate-uncertainty band (5-95 %) where the runs sampled rates, and its certificati
 value whose nominal flight does not fly the mission is a grey bar."""
 from __future__ import annotations
 
-import base64
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +11,7 @@ import pandas as pd
 
 from det.results import write_bytes
 from det.sweep import CLASSES
-from reports.figures import OUTCOME_COLOURS, new_figure, to_data_uri
+from reports.figures import OUTCOME_COLOURS, new_figure, to_data_uri, uri_bytes
 
 FIGURE_FILE = "sweep.png"
 
@@ -39,6 +38,5 @@ def sweep_figure(frame: pd.DataFrame, out: Path) -> Path:
     axes[0][0].set_ylabel("probability per flight hour [1/FH]")
     axes[0][0].legend(loc="best")
     path = Path(out) / FIGURE_FILE
-    uri = to_data_uri(fig)
-    write_bytes(path, base64.b64decode(uri.split(",", 1)[1]))
+    write_bytes(path, uri_bytes(to_data_uri(fig)))
     return path
