@@ -41,8 +41,7 @@ def _sweep(args, study, out: Path) -> int:
     runs = sweep.variants(study)
     try:
         check_design(study)  # a bad value names the sweep's line
-        for _, variant in runs:
-            preflight(variant)
+        checked = [preflight(variant) for _, variant in runs]
     except (StudyError, InputError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -50,12 +49,12 @@ def _sweep(args, study, out: Path) -> int:
 
     (parameter, _), = study.design.sweep.items()
     folders, cannot = [], {}
-    for value, variant in runs:
+    for (value, variant), named in zip(runs, checked):
         sub = out / sweep.folder(parameter, value)
         # each run's command reruns that variant alone, from its resolved study.toml
         one = argparse.Namespace(**{**vars(args), "study": str(sub / "study.toml")})
         try:
-            if (code := _run_one(one, variant, sub, raise_nominal=True)) != 0:
+            if (code := _run_one(one, variant, sub, named, raise_nominal=True)) != 0:
                 return code
             folders.append((value, sub))
         except NominalFlightError as err:  # a design answer too: this value cannot fly the mission
@@ -70,10 +69,10 @@ def _sweep(args, study, out: Path) -> int:
     return 0
 
 
-def _run_one(args, study, out: Path, raise_nominal: bool = False) -> int:
-    """One study's run into ``out``: its checks, set-up, branches and report. With
-    ``raise_nominal``, a nominal flight that does not fly the mission raises
-    (det.engine.NominalFlightError) instead of exiting 2."""
+def _run_one(args, study, out: Path, named=None, raise_nominal: bool = False) -> int:
+    """One study's run into ``out``: its checks (``named``: det.preflight's result where they
+    ran already), set-up, branches and report. With ``raise_nominal``, a nominal flight that
+    does not fly the mission raises (det.engine.NominalFlightError) instead of exiting 2."""
     import time
 
     from det.preflight import preflight
@@ -82,7 +81,7 @@ def _run_one(args, study, out: Path, raise_nominal: bool = False) -> int:
     from fault_catalog.errors import InputError
 
     try:
-        named = preflight(study)
+        named = named or preflight(study)
     except (StudyError, InputError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
