@@ -72,9 +72,10 @@ def preflight(study: Study) -> Named:
     from fault_catalog.catalog import load_catalog, load_default_catalog  # these import JAX (about a
     from sim_jax.vehicle import VehicleConfig  # second): after the checks above
 
-    f = study.faults
-    catalog = (load_catalog(f.fmeca, study.vehicle.name, f.fta or None) if f.fmeca
-               else load_default_catalog(study.vehicle.name))
+    f, name = study.faults, study.vehicle.name
+    packs = registry.spec(study.vehicle.variant).battery_packs  # a variant may split the battery
+    catalog = (load_catalog(f.fmeca, name, f.fta or None, battery_packs=packs) if f.fmeca
+               else load_default_catalog(name, packs))
     selected(study, list(catalog.modes))
     check_depth(study, VehicleConfig.n_fault_slots)
     wind = parse_wind(study.mission.wind)

@@ -503,12 +503,12 @@ def load_study(path: Path | str) -> Study:
 
 
 def select_modes(modes: list, spec: FaultsSpec) -> list:
-    """Catalog modes kept by ``include`` / ``exclude`` (mode id or ``slot.effect`` label, fnmatch)."""
+    """Catalog modes kept by ``include`` / ``exclude`` (mode id or ``slot.effect`` label, fnmatch;
+    ``battery.effect`` is that effect on any pack, as a catalog's ``battery`` row is)."""
 
     def hit(m, pats):
-        return any(
-            fnmatch.fnmatchcase(m.mode_id, p) or fnmatch.fnmatchcase(m.label, p) for p in pats
-        )
+        names = (m.mode_id, m.label, re.sub(r"^battery\d+\.", "battery.", m.label))
+        return any(fnmatch.fnmatchcase(n, p) for n in names for p in pats)
 
     return [
         m for m in modes if (not spec.include or hit(m, spec.include)) and not hit(m, spec.exclude)

@@ -1,12 +1,15 @@
 """Design sweeps: ``[design] sweep = { parameter = [values] }`` runs the study once per value of
 one design parameter (vehicles.design), each a variant re-trimmed and redesigned, each in its
 own run folder ``<out>/<parameter>=<value>``, and tabulates every class per flight and per
-flight hour against the value (``sweep.parquet`` in ``<out>``; docs/parquet.md).
+flight hour against the value (``sweep.parquet`` in ``<out>``; docs/parquet.md), and how each
+class splits over the component kind of its paths' first fault (``sweep_components.parquet``: a
+split battery's answer is the battery's share).
 """
 from __future__ import annotations
 
 import dataclasses
 import json
+import re
 from pathlib import Path
 
 import pandas as pd
@@ -16,6 +19,7 @@ from det.results import write_parquet
 from det.study import DesignSpec, Study
 
 SWEEP_FILE = "sweep.parquet"
+COMPONENTS_FILE = "sweep_components.parquet"
 CLASSES = ("minor", "major", "critical", "catastrophic")
 
 
@@ -78,13 +82,41 @@ COLUMNS = ("parameter", "value", "vehicle", "outcome", "flies_mission", "note", 
            "bound_per_fh", "target_per_fh", "p05_per_fh", "p95_per_fh", "run")
 
 
+def first_component(path) -> str:
+    """The component kind of a fault path's first fault (``battery3.cell_failure@700`` ->
+    ``battery``), ``none`` for the fault-free flight."""
+    return re.sub(r"\d+$", "", path[0].split(".")[0]) if len(path) else "none"
+
+
+def component_shares(parameter: str, runs: list[tuple[float, Path]]) -> pd.DataFrame:
+    """One row per value, class and component kind of the first fault on a path: the class's
+    leaf probability per flight and per FH held by those paths, and its share of the class."""
+    rows = []
+    for value, run in runs:
+        hours = float(json.loads((run / "manifest.json").read_text())["mission_time_s"]) / 3600.0
+        b = pd.read_parquet(run / "branches.parquet", columns=["fault_path", "outcome", "leaf_probability"])
+        b = b[b["outcome"].isin(CLASSES)].assign(component=b["fault_path"].map(first_component))
+        for (cls, comp), p in b.groupby(["outcome", "component"])["leaf_probability"].sum().items():
+            total = float(b.loc[b["outcome"] == cls, "leaf_probability"].sum())
+            rows.append({"parameter": parameter, "value": value, "outcome": cls, "component": comp,
+                         "probability_per_flight": float(p), "probability_per_fh": float(p) / hours,
+                         "share": float(p) / total if total > 0 else 0.0})
+    frame = pd.DataFrame(rows, columns=COMPONENT_COLUMNS)
+    return frame.sort_values(["value", "outcome", "probability_per_flight"], ascending=[True, True, False],
+                             key=_class_order, kind="stable").reset_index(drop=True)
+
+
+COMPONENT_COLUMNS = ("parameter", "value", "outcome", "component", "probability_per_flight", "probability_per_fh",
+                     "share")
+
+
 def _class_order(col: pd.Series) -> pd.Series:
     return col.map(CLASSES.index) if col.name == "outcome" else col
 
 
-def write(out: Path, frame: pd.DataFrame) -> Path:
-    """``sweep.parquet`` in ``out`` (atomic)."""
-    path = Path(out) / SWEEP_FILE
+def write(out: Path, frame: pd.DataFrame, name: str = SWEEP_FILE) -> Path:
+    """``sweep.parquet`` (or another of the sweep's tables) in ``out`` (atomic)."""
+    path = Path(out) / name
     write_parquet(path, pa.Table.from_pandas(frame, preserve_index=False))
     return path
 
@@ -96,3 +128,12 @@ def lines(frame: pd.DataFrame) -> list[str]:
     head = f"{frame['parameter'].iloc[0]:>28} " + " ".join(f"{c:>13}" for c in CLASSES) + "   [1/FH]"
     return [head] + [f"{v:>28g} " + (" ".join(f"{wide.loc[v, c]:>13.3g}" for c in CLASSES) if flies[v]
                                      else "   cannot fly the mission without a fault") for v in wide.index]
+
+
+def component_lines(shares: pd.DataFrame, cls: str = "catastrophic", top: int = 3) -> list[str]:
+    """Per value, the largest shares of class ``cls`` by the first fault's component kind."""
+    out = [f"{cls} by first fault:"]
+    for value, g in shares[shares["outcome"] == cls].groupby("value", sort=True):
+        parts = ", ".join(f"{r.component} {r.share:.0%}" for r in g.head(top).itertuples())
+        out.append(f"{value:>28g}  {parts}")
+    return out

@@ -14,7 +14,7 @@ UNITS = {
     "p": "rad/s", "q": "rad/s", "r": "rad/s", "rotor_speed": "rad/s", "collective": "rad",
     "rotor_thrust": "N", "rotor_torque": "N m", "flap_long": "rad", "flap_lat": "rad", "motor_speed": "rad/s", "motor_torque": "N m",
     "motor_power": "W", "motor_iq": "A", "motor_temp": "K", "battery_soc": "-", "battery_voltage": "V",
-    "battery_current": "A", "battery_power": "W", "battery_temp": "K",
+    "battery_current": "A", "battery_power": "W", "battery_temp": "K", "pack_soc": "-", "pack_temp": "K",
     "engine_ng": "rpm", "engine_np": "rpm", "engine_power": "W", "fuel_flow": "kg/s", "generator_power": "W",
 }
 
@@ -71,6 +71,10 @@ def _power_columns(pw, omega, gear_ratio, drive_nodes, n: int) -> dict[str, np.n
     if pw.battery_voltage is not None:
         for name in ("soc", "voltage", "current", "power", "temp"):
             cols[f"battery_{name}"] = np.asarray(getattr(pw, f"battery_{name}"))[:n]
+        packs = np.asarray(pw.pack_soc).shape[1]
+        for k in range(packs if packs > 1 else 0):  # one pack: battery_soc and battery_temp are its own
+            cols[f"pack_soc_{k + 1}"] = np.asarray(pw.pack_soc)[:n, k]
+            cols[f"pack_temp_{k + 1}"] = np.asarray(pw.pack_temp)[:n, k]
     if pw.engine is not None:
         eng = pw.engine
         for k in range(np.asarray(eng.ng).shape[1]):

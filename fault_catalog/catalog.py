@@ -52,8 +52,7 @@ class Catalog:
 
 def _expand_event_id(template: str, component: Component, slot: int) -> str:
     """``BE-RSH-*`` -> ``BE-RSH-3`` for slot rshaft3 (the star is the 1-based slot index)."""
-    index = "" if component == Component.BATTERY else str(slot + 1)
-    return template.replace("*", index)
+    return template.replace("*", str(slot + 1))
 
 
 def _link(
@@ -88,10 +87,12 @@ def load_catalog(
     vehicle: str,
     fta_paths: tuple[str | Path, ...] | list[str | Path] | None = None,
     top: str | None = None,
+    battery_packs: int = 1,
 ) -> Catalog:
-    """Read a catalog: FMECA worksheet, and optionally (gates.csv, basic_events.csv[, house.csv])."""
+    """Read a catalog: FMECA worksheet, and optionally (gates.csv, basic_events.csv[, house.csv]),
+    for ``vehicle`` with its battery in ``battery_packs`` packs."""
     try:
-        inv = inventory(vehicle)
+        inv = inventory(vehicle, battery_packs)
     except KeyError as err:
         raise InputError("--vehicle", 0, "", str(err.args[0])) from None
     records = read_fmeca(fmeca_path, inv)
@@ -120,7 +121,9 @@ def default_paths(vehicle: str) -> tuple[Path, tuple[Path, ...] | None]:
     return fmeca, fta if fta[0].exists() else None
 
 
-def load_default_catalog(vehicle: str) -> Catalog:
-    """The catalog shipped in ``fault_catalog/data`` for ``vehicle``."""
+def load_default_catalog(vehicle: str, battery_packs: int = 1) -> Catalog:
+    """The catalog shipped in ``fault_catalog/data`` for ``vehicle``. With its battery split
+    into several packs it has no fault tree: the shipped tree's battery event is the whole
+    battery's loss, which one pack's failure no longer is."""
     fmeca, fta = default_paths(vehicle)
-    return load_catalog(fmeca, vehicle, fta)
+    return load_catalog(fmeca, vehicle, fta if battery_packs == 1 else None, battery_packs=battery_packs)

@@ -7,9 +7,11 @@ sums to 1 per item (within 1e-6), rates >= 0, probabilities in [0, 1], failure m
 unique, and every ``component`` / ``sim_effect`` exists on the vehicle.
 
 Units: ``lambda_item_per_h`` [1/h], ``t_op_h`` [h], ``duration_s`` and
-``detection_latency_s`` [s]. A ``component`` is a slot name (``motor3``, ``battery``) or a
+``detection_latency_s`` [s]. A ``component`` is a slot name (``motor3``, ``battery2``) or a
 glob pattern over slot names (``motor*``): one :class:`FaultMode` per matching slot, each at
-rate lambda_item alpha per flight hour (the item is one unit of that kind).
+rate lambda_item alpha per flight hour (the item is one unit of that kind). ``battery`` is the
+whole battery: one mode per pack, each at lambda_item alpha / n for n packs
+(:data:`WHOLE_BATTERY`).
 
 Optional columns (docs/formats.md):
 
@@ -92,10 +94,15 @@ PHASES = frozenset(
     }
 )  # DESIGN.md 13 (airborne phases)
 ALPHA_TOLERANCE = 1e-6
+WHOLE_BATTERY = "battery"
+"""A ``component`` naming the battery as one item: every pack, each at 1/n of the row's rate
+(estimate: a cell fault's rate scales with the cells, and n packs share the battery's cells)."""
 
 
 def _slots(row: Row, inv: dict[Component, int]) -> list[tuple[Component, int]]:
     pattern = row.text("component")
+    if pattern == WHOLE_BATTERY:
+        pattern = "battery*"
     names = slot_names(inv)
     matched = [names[n] for n in names if fnmatch.fnmatchcase(n, pattern)]
     if not matched:
@@ -214,6 +221,7 @@ def _record(row: Row, inv: dict[Component, int]) -> dict:
     rec["phases"] = _phases(row)
     rec["_hazard"] = hazard_of(row, slots[0][0])
     rec["_slots"], rec["_effect"], rec["_line"] = slots, effect, row.line
+    rec["_share"] = 1.0 / len(slots) if rec["component"] == WHOLE_BATTERY else 1.0
     return rec
 
 
@@ -287,7 +295,7 @@ def fault_modes(records: list[dict]) -> tuple[FaultMode, ...]:
                 comp,
                 slot,
                 r["_effect"],
-                flight_hour_rate(r, flight_h),
+                flight_hour_rate(r, flight_h) * r["_share"],
                 r["magnitude"],
                 r["duration_s"],
                 r["detection_latency_s"],

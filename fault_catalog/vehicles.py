@@ -49,14 +49,20 @@ INVENTORIES: dict[str, dict[Component, int]] = {
 }
 
 
-def inventory(vehicle: str) -> dict[Component, int]:
-    """The slot counts of ``vehicle``; KeyError names the known vehicles."""
+def inventory(vehicle: str, battery_packs: int = 1) -> dict[Component, int]:
+    """The slot counts of ``vehicle`` with its battery split into ``battery_packs`` packs (a
+    design variant's, vehicles.design); KeyError names the known vehicles."""
     try:
-        return dict(INVENTORIES[vehicle])
+        inv = dict(INVENTORIES[vehicle])
     except KeyError:
         raise KeyError(f"unknown vehicle {vehicle!r} (known: {', '.join(INVENTORIES)})") from None
+    if battery_packs != 1:
+        if Component.BATTERY not in inv:
+            raise KeyError(f"vehicle {vehicle!r} has no battery to split into {battery_packs} packs")
+        inv[Component.BATTERY] = battery_packs
+    return inv
 
 
 def slot_names(inv: dict[Component, int]) -> dict[str, tuple[Component, int]]:
-    """Every slot of an inventory by its name: {'motor1': (MOTOR, 0), ..., 'battery': ...}."""
+    """Every slot of an inventory by its name: {'motor1': (MOTOR, 0), ..., 'battery1': ...}."""
     return {slot_name(c, i): (c, i) for c, n in inv.items() for i in range(n)}

@@ -55,7 +55,8 @@ def pack_step(p: ElectricParams, s: ElectricState, speed, drive, dout: ed.DriveO
     new = ElectricState(speed, drive, pack, bout.voltage, bout.p_available, bout.p_emergency)
     out = PowerOut(dout.torque, dout.p_shaft, bout.soc, iq=dout.iq, motor_temp=jnp.maximum(dout.t_em, dout.t_esc),
                    battery_voltage=bout.voltage, battery_current=bout.current, battery_power=bout.power,
-                   battery_temp=bout.temp, battery_soc=bout.soc, winding_temp=dout.t_em, esc_temp=dout.t_esc)
+                   battery_temp=bout.temp, battery_soc=bout.soc, pack_temp=bout.pack_temp, pack_soc=bout.pack_soc,
+                   winding_temp=dout.t_em, esc_temp=dout.t_esc)
     return new, out
 
 
@@ -68,11 +69,13 @@ def electric_step(p: ElectricParams, s: ElectricState, omega_ref, omega_m, group
     return pack_step(p, s, speed, drive, dout, jnp.sum(dout.p_elec), faults, t, dt)
 
 
-def initial_electric_state(p: ElectricParams, n: int, hover_torque: float, soc0: float = 1.0) -> ElectricState:
-    """Drives at the hover torque [N m per drive], pack at soc0, everything at coolant temperature."""
+def initial_electric_state(p: ElectricParams, n: int, hover_torque: float, soc0: float = 1.0,
+                           packs: int = 1) -> ElectricState:
+    """Drives at the hover torque [N m per drive], the battery's `packs` packs at soc0, everything
+    at coolant temperature."""
     iq0 = hover_torque / ed.torque_constant(p.drive)
     drive = ed.initial_drive_state(p.drive, n)._replace(iq=jnp.full(n, iq0), iq_ref=jnp.full(n, iq0))
-    pack = bt.initial_battery_state(p.battery, soc0)
+    pack = bt.initial_battery_state(p.battery, soc0, packs)
     v0 = bt.open_circuit_voltage(p.battery, jnp.float32(soc0))
     big = jnp.float32(1e9)
     return ElectricState(sc.initial_speed_ctl_state(n, iq0), drive, pack, v0, big, big)

@@ -147,9 +147,8 @@ class FaultEvent(NamedTuple):
 
 
 def slot_name(component: Component, slot: int) -> str:
-    """1-based slot name: (MOTOR, 0) -> 'motor1'; the battery has no index."""
-    base = component.name.lower()
-    return base if component == Component.BATTERY else f"{base}{slot + 1}"
+    """1-based slot name: (MOTOR, 0) -> 'motor1', (BATTERY, 1) -> 'battery2' (pack 2)."""
+    return f"{component.name.lower()}{slot + 1}"
 
 
 def fault_set(events: list[FaultEvent] | tuple[FaultEvent, ...], k: int, dtype=np.float32) -> FaultSet:
@@ -264,8 +263,9 @@ def parse_fault_spec(spec: str, n_slots: dict[Component, int] | None = None) -> 
     if eff not in ALLOWED.get(comp, ()):
         ok = ", ".join(sorted(e.name.lower() for e in ALLOWED.get(comp, ())))
         raise ValueError(f"fault spec {spec!r}: {comp.name.lower()} cannot have {eff.name.lower()} (allowed: {ok})")
-    if comp == Component.BATTERY:
-        idx = 1 if not m["idx"] else int(m["idx"])
+    packs = 1 if n_slots is None else n_slots.get(Component.BATTERY, 0)
+    if comp == Component.BATTERY and not m["idx"] and packs <= 1:
+        idx = 1  # `battery` of a one-pack vehicle is its pack
     elif not m["idx"]:
         raise ValueError(f"fault spec {spec!r}: {comp.name.lower()} needs a 1-based index, e.g. {comp.name.lower()}1")
     else:

@@ -13,7 +13,7 @@ The hazard over [a, b) is lambda_0 ((b - a) + E_c(b) - E_c(a)).
 
 Drivers, one vector per step (``drivers``), laid out by ``driver_index`` for n power units:
 shaft load |P_shaft| / MCP (n), EM winding temperature (n), ESC temperature (n), battery cell
-temperature (1). Parts a powertrain lacks read 0 (the simulator refuses channels on them).
+temperature (one per pack). Parts a powertrain lacks read 0 (the simulator refuses channels on them).
 """
 from __future__ import annotations
 
@@ -38,7 +38,7 @@ class Driver(IntEnum):
     SHAFT_LOAD = 0  # |shaft power| / MCP of power unit i [-]
     WINDING_TEMP = 1  # EM winding temperature of drive i [K]
     ESC_TEMP = 2  # ESC temperature of drive i [K]
-    BATTERY_TEMP = 3  # battery cell temperature [K]
+    BATTERY_TEMP = 3  # cell temperature of battery pack i [K]
 
 
 class HazardParams(NamedTuple):
@@ -53,7 +53,7 @@ class HazardParams(NamedTuple):
 
 def driver_index(driver: Driver, slot: int, n_units: int) -> int:
     """Position of ``driver`` of 0-based ``slot`` in the ``drivers`` vector."""
-    return 3 * n_units if driver == Driver.BATTERY_TEMP else int(driver) * n_units + slot
+    return int(driver) * n_units + slot  # the packs' temperatures follow the 3 n drive quantities
 
 
 def hazard_params(channels: list[tuple[Driver, int, Model, float, float, float]], n_units: int) -> HazardParams:
@@ -69,11 +69,12 @@ def hazard_params(channels: list[tuple[Driver, int, Model, float, float, float]]
 
 
 def drivers(dout: PowerOut, p_mcp) -> jnp.ndarray:
-    """(3 n + 1,) driver vector of one step (module docstring); absent parts read 0."""
+    """(3 n + packs,) driver vector of one step (module docstring); absent parts read 0 (a
+    powertrain without a battery reads one 0)."""
     load = jnp.abs(dout.p_shaft) / p_mcp
     zero = jnp.zeros_like(load)
     parts = [load] + [zero if x is None else x for x in (dout.winding_temp, dout.esc_temp)]
-    batt = jnp.zeros(1, load.dtype) if dout.battery_temp is None else jnp.reshape(dout.battery_temp, (1,))
+    batt = jnp.zeros(1, load.dtype) if dout.pack_temp is None else dout.pack_temp
     return jnp.concatenate(parts + [batt])
 
 

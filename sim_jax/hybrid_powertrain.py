@@ -20,6 +20,7 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
+from sim_jax import battery as bt
 from sim_jax import energy_management as em
 from sim_jax import generator as gn
 from sim_jax import turboshaft as ts
@@ -60,7 +61,7 @@ def hybrid_step(p: HybridParams, s: HybridState, omega_ref, omega_m, group, off,
     / SLS density. Returns (HybridState, PowerOut)."""
     e = s.elec
     p_batt = jnp.where(_fault_detected(faults, omega_m.shape[0], t), e.p_emergency, e.p_available)
-    split = em.ems_split(p.ems, s.p_demand, e.battery.soc, s.p_gen_avail, p_batt, s.p_gen, dt)
+    split = em.ems_split(p.ems, s.p_demand, bt.usable_soc(e.battery), s.p_gen_avail, p_batt, s.p_gen, dt)
     speed, drive, dout = drives_step(p.elec, e, omega_ref, omega_m, group, off, split.p_supply_max,
                                      split.p_supply_max, faults, t, dt)
     engine, eo = ts.turboshaft_step(p.engine, s.engine, p.generator.omega_rated, s.generator.omega[None],

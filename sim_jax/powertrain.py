@@ -23,8 +23,10 @@ class PowerOut(NamedTuple):
     battery_voltage: jnp.ndarray | None = None  # () [V]
     battery_current: jnp.ndarray | None = None  # () [A]
     battery_power: jnp.ndarray | None = None  # () [W]
-    battery_temp: jnp.ndarray | None = None  # () [K]
-    battery_soc: jnp.ndarray | None = None  # () [-]
+    battery_temp: jnp.ndarray | None = None  # () hottest pack [K]
+    battery_soc: jnp.ndarray | None = None  # () usable state of charge (sim_jax.battery.usable_soc) [-]
+    pack_temp: jnp.ndarray | None = None  # (packs,) each battery pack's temperature [K] (sim_jax.hazard)
+    pack_soc: jnp.ndarray | None = None  # (packs,) each battery pack's state of charge [-]
     engine: TurboOut | None = None  # (n_engines,) fields: speeds [rpm], power [W], fuel flow [kg/s]
     generator_power: jnp.ndarray | None = None  # () DC power to the bus [W]
     winding_temp: jnp.ndarray | None = None  # (n,) EM winding temperature [K] (sim_jax.hazard)

@@ -385,3 +385,48 @@ def test_magnitudes_at_the_edge_of_their_range_are_accepted(tmp_path, effect, co
     cells = row(sim_effect=effect, component=component, magnitude=magnitude)
     path = write(tmp_path / "f.csv", HEADER + cells)
     assert load_catalog(path, "quad_electric").modes[0].magnitude == float(magnitude)
+
+
+def test_a_split_battery_has_a_slot_per_pack_sharing_the_battery_rate(tmp_path):
+    """`battery` is the whole battery: one mode per pack at 1/n of the row's rate; `battery2` is
+    one pack at the row's rate; a one-pack vehicle's `battery` is `battery1`."""
+    path = tmp_path / "f.csv"
+    path.write_text(HEADER
+                    + row(item_id="BAT", failure_mode_id="B1", component="battery", sim_effect="cell_failure",
+                          magnitude="0.5", lambda_item_per_h="8e-5")
+                    + row(item_id="BAT2", failure_mode_id="B2", component="battery2", sim_effect="cooling_failure",
+                          lambda_item_per_h="4e-5"))
+    cat = load_catalog(path, "quad_electric", battery_packs=4)
+    b1 = [m for m in cat.modes if m.mode_id.startswith("B1")]
+    assert [m.mode_id for m in b1] == [f"B1/battery{k}" for k in range(1, 5)]
+    assert [m.slot for m in b1] == [0, 1, 2, 3]
+    assert sum(m.rate_per_h for m in b1) == pytest.approx(8e-5) and b1[0].rate_per_h == pytest.approx(2e-5)
+    assert {m.rate_id for m in b1} == {"B1"}  # one uncertain rate for the battery
+    (b2,) = [m for m in cat.modes if m.mode_id == "B2"]
+    assert (b2.slot, b2.rate_per_h, b2.label) == (1, pytest.approx(4e-5), "battery2.cooling_failure")
+    one = load_catalog(tmp_path / "f.csv", "quad_electric", battery_packs=2)
+    assert [m.mode_id for m in one.modes if m.mode_id.startswith("B1")] == ["B1/battery1", "B1/battery2"]
+    with pytest.raises(InputError, match="battery2"):
+        load_catalog(path, "quad_electric")  # one pack: there is no battery2
+    single = load_default_catalog("quad_electric")
+    assert {m.label.split(".")[0] for m in single.modes if m.component == Component.BATTERY} == {"battery1"}
+    assert single.fault_tree is not None
+    split = load_default_catalog("quad_electric", battery_packs=2)
+    assert split.fault_tree is None  # the shipped tree's battery event is the whole battery's loss
+    bat = [m for m in split.modes if m.component == Component.BATTERY]
+    assert sum(m.rate_per_h for m in bat) == pytest.approx(
+        sum(m.rate_per_h for m in single.modes if m.component == Component.BATTERY))
+
+
+def test_a_fault_spec_names_the_pack():
+    from fault_catalog.vehicles import inventory
+    from sim_jax.faults import parse_fault_spec
+
+    assert parse_fault_spec("battery.cell_failure@5", inventory("quad_electric")).slot == 0
+    assert parse_fault_spec("battery3.cell_failure@5", inventory("quad_electric", 4)).slot == 2
+    with pytest.raises(ValueError, match="needs a 1-based index"):
+        parse_fault_spec("battery.cell_failure@5", inventory("quad_electric", 4))
+    with pytest.raises(ValueError, match="has 4 battery slot"):
+        parse_fault_spec("battery5.cell_failure@5", inventory("quad_electric", 4))
+    with pytest.raises(KeyError, match="no battery"):
+        inventory("quad_turboshaft", 2)

@@ -43,7 +43,7 @@ def test_a_smaller_battery_takes_its_pack_mass_off_at_400_wh_per_kg():
 def test_det_vehicles_lists_each_vehicles_design_parameters(capsys):
     assert main(["vehicles"]) == 0
     out = capsys.readouterr().out
-    assert "[vehicle.design] battery_energy_kwh = 552, motor_continuous_torque_nm = 99.07" in out
+    assert "[vehicle.design] battery_energy_kwh = 552, battery_packs = 1, motor_continuous_torque_nm = 99.07" in out
     assert "max_speed_ratio = 1.4" in out  # the variable-RPM vehicles
     assert design.values(registry.spec("quad_turboshaft")).keys() == {"rotor_radius_m", "gross_mass_kg"}
 
@@ -119,37 +119,46 @@ def test_a_sweep_value_the_vehicle_cannot_take_stops_before_any_flight(tmp_path,
 
 
 def test_a_sweep_flies_one_variant_per_value_and_tabulates_them(tmp_path, capsys):
-    """Two gross masses on a short hover: each its own run folder (manifest naming the variant,
-    its re-sized numbers), the sweep table with every class per value and its bound, the figure."""
+    """One and two battery packs on a short hover with a severe cell failure: each value its own
+    run folder (manifest naming the variant, its re-sized numbers), the sweep table with every
+    class per value and its bound, the split by first-fault component, the figure. One pack's
+    cell failure halves the bus voltage; of two, the BMS takes the failed one off the bus."""
     base = registry.spec("quad_electric")
-    masses = [round(0.95 * base.gross_mass), round(1.05 * base.gross_mass)]
     path = tmp_path / "s.toml"
-    path.write_text(BASE.format(vehicle="quad_electric", extra="")
-                    + f"\n[design]\nsweep = {{ gross_mass_kg = [{masses[0]}, {masses[1]}] }}\n")
+    path.write_text(BASE.format(vehicle="quad_electric", extra="").replace('"motor1.no_torque"', '"BAT-INT-SEV*"')
+                    + "\n[design]\nsweep = { battery_packs = [1, 2] }\n")
     out = tmp_path / "out"
     assert main(["run", str(path), "--out", str(out), "--no-report"]) == 0
     printed = capsys.readouterr().out
-    assert "gross_mass_kg" in printed and "catastrophic" in printed
+    assert "battery_packs" in printed and "catastrophic by first fault:" in printed
     frame = pd.read_parquet(out / "sweep.parquet")
-    assert sorted(frame["value"].unique()) == masses
+    assert sorted(frame["value"].unique()) == [1, 2]
     assert set(frame["outcome"]) == {"minor", "major", "critical", "catastrophic"}
     assert np.all(frame["bound_per_fh"] >= frame["probability_per_fh"])
-    for m in masses:
-        run = out / f"gross_mass_kg={m:g}"
+    for n, mass in ((1, base.gross_mass), (2, base.gross_mass + design.PACK_OVERHEAD_KG)):
+        run = out / f"battery_packs={n}"
         manifest = json.loads((run / "manifest.json").read_text())
-        assert manifest["vehicle"] == f"quad_electric[gross_mass_kg={float(m)!r}]"
-        assert manifest["vehicle_params"]["gross_mass_kg"] == pytest.approx(m)
-        assert manifest["design"] == {"gross_mass_kg": m}
+        assert manifest["vehicle"] == f"quad_electric[battery_packs={float(n)!r}]"
+        assert manifest["vehicle_params"]["battery_packs"] == n
+        assert manifest["design"] == {"battery_packs": n}
         assert f"--out {run}" in manifest["command"] and "study.toml" in manifest["command"]
-        assert frame[frame["value"] == m]["gross_mass_kg"].iloc[0] == pytest.approx(m)
+        assert frame[frame["value"] == n]["gross_mass_kg"].iloc[0] == pytest.approx(mass)
+        events = pd.read_parquet(run / "events.parquet")
+        assert set(events["component"]) == {f"battery{k + 1}" for k in range(n)}
+    shares = pd.read_parquet(out / "sweep_components.parquet")
+    assert set(shares["component"]) <= {"battery", "none"}
+    np.testing.assert_allclose(shares.groupby(["value", "outcome"])["share"].sum(), 1.0)
+    wide = frame.pivot(index="value", columns="outcome", values="probability_per_flight")
+    sev = wide.loc[1.0]  # the one pack's severe failure ends worse than either of two packs'
+    assert sev["catastrophic"] + sev["critical"] > wide.loc[2.0, "catastrophic"] + wide.loc[2.0, "critical"]
     assert (out / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # a value whose nominal flight cannot fly the mission is a row of its own, drawn as such
     from det import sweep
     from reports.sweep import sweep_figure
 
-    runs = [(float(m), out / f"gross_mass_kg={m:g}") for m in masses]
-    frame = sweep.table("gross_mass_kg", runs, {4000.0: "the nominal flight ends catastrophic"})
-    lost = frame[frame["value"] == 4000.0]
+    runs = [(float(n), out / f"battery_packs={n}") for n in (1, 2)]
+    frame = sweep.table("battery_packs", runs, {3.0: "the nominal flight ends catastrophic"})
+    lost = frame[frame["value"] == 3.0]
     assert len(lost) == 4 and not lost["flies_mission"].any() and lost["probability_per_fh"].isna().all()
     assert frame["flies_mission"].sum() == 8 and list(frame["value"]) == sorted(frame["value"])
     assert sweep.lines(frame)[-1].endswith("cannot fly the mission without a fault")
@@ -158,3 +167,19 @@ def test_a_sweep_flies_one_variant_per_value_and_tabulates_them(tmp_path, capsys
     from reports.compare import expand_sweeps
 
     assert expand_sweeps([out, runs[0][1]]) == [r for _, r in runs] + [runs[0][1]]
+
+
+def test_a_split_battery_adds_its_pack_overheads_and_keeps_the_energy():
+    base = registry.spec("quad_electric")
+    v = registry.spec("quad_electric[battery_packs=4.0]")
+    assert (v.battery_packs, v.battery_energy) == (4, base.battery_energy)
+    assert v.gross_mass == pytest.approx(base.gross_mass + 3 * design.PACK_OVERHEAD_KG)
+    assert "552.0 kWh in 4 packs" in v.powertrain_summary()
+    p = build.electric_params(v)
+    assert float(p.battery.q_nom) == pytest.approx(float(build.electric_params(base).battery.q_nom) / 4, rel=1e-6)
+    with pytest.raises(design.DesignError, match="not a whole number"):
+        design.variant(base, {"battery_packs": 2.5})
+    with pytest.raises(design.DesignError, match="outside 1-8"):
+        design.variant(base, {"battery_packs": 9})
+    with pytest.raises(design.DesignError, match="has no battery packs"):
+        design.variant(registry.spec("quad_turboshaft"), {"battery_packs": 2})

@@ -112,12 +112,14 @@ def test_multiplier_of_the_carry():
     hp = hz.hazard_params(
         [(hz.Driver.WINDING_TEMP, 1, hz.Model.ARRHENIUS, EA, 350.0, 0.0),
          (hz.Driver.SHAFT_LOAD, 0, hz.Model.LOAD, 0.0, 0.5, 3.0),
-         (hz.Driver.BATTERY_TEMP, 0, hz.Model.CONSTANT, 0.0, 1.0, 0.0)], 2)
+         (hz.Driver.BATTERY_TEMP, 0, hz.Model.CONSTANT, 0.0, 1.0, 0.0),
+         (hz.Driver.BATTERY_TEMP, 2, hz.Model.ARRHENIUS, EA, 300.0, 0.0)], 2)  # pack 3 of 3
     out = PowerOut(jnp.zeros(2), jnp.array([-83e3, 0.0]), jnp.float32(1.0),
-                   winding_temp=jnp.array([300.0, 370.0]), esc_temp=jnp.zeros(2), battery_temp=jnp.float32(310.0))
+                   winding_temp=jnp.array([300.0, 370.0]), esc_temp=jnp.zeros(2), battery_temp=jnp.float32(330.0),
+                   pack_temp=jnp.array([310.0, 300.0, 330.0]))
     g = np.asarray(hz.multiplier(hp, hz.drivers(out, jnp.float32(83e3))))
-    assert g == pytest.approx([_g(370.0), 8.0, 1.0], rel=1e-5)  # |P| / MCP = 1 = 2 x x0
-    assert np.asarray(hz.excess_step(hp, jnp.zeros(3), out, jnp.float32(83e3), 0.5)) == pytest.approx(
+    assert g == pytest.approx([_g(370.0), 8.0, 1.0, _g(330.0, 300.0)], rel=1e-5)  # |P| / MCP = 1 = 2 x x0
+    assert np.asarray(hz.excess_step(hp, jnp.zeros(4), out, jnp.float32(83e3), 0.5)) == pytest.approx(
         (g - 1.0) * 0.5, rel=1e-6)
 
 

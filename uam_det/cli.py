@@ -61,11 +61,12 @@ def _sweep(args, study, out: Path) -> int:
             print(f"{sweep.folder(parameter, value)}: {err.what}", flush=True)
             cannot[value] = err.what
     frame = sweep.table(parameter, folders, cannot)
-    print(f"sweep: {sweep.write(out, frame)}")
+    shares = sweep.component_shares(parameter, folders)
+    print(f"sweep: {sweep.write(out, frame)}, {sweep.write(out, shares, sweep.COMPONENTS_FILE)}")
     from reports.sweep import sweep_figure
 
     print(f"sweep figure: {sweep_figure(frame, out)}")
-    print("\n".join(sweep.lines(frame)))
+    print("\n".join(sweep.lines(frame) + sweep.component_lines(shares)))
     return 0
 
 
@@ -238,7 +239,7 @@ def cmd_simulate(args) -> int:
 
     try:
         spec = registry.spec(args.vehicle)
-        events = [parse_fault_spec(s, inventory(registry.base(spec.name))) for s in args.fault]
+        events = [parse_fault_spec(s, inventory(registry.base(spec.name), spec.battery_packs)) for s in args.fault]
         wind = parse_wind(args.wind)
         sim = JaxSimulator(args.vehicle, args.mission, batch_size=1, devices=1, dt=args.dt, wind=wind)
     except ValueError as err:

@@ -393,7 +393,7 @@ def electric_params(s: VehicleSpec) -> ElectricParams:
     """PMSM drives, the pack, and the speed loop (master-follower on a shafted drivetrain, one
     per motor otherwise) of bandwidth s.speed_loop_bandwidth on the inertia one motor turns."""
     drive = drive_params(s)
-    pack = bt.pack_params(s.battery_energy / 3600.0)
+    pack = bt.pack_params(s.battery_energy / 3600.0 / s.battery_packs)  # one of the packs
     j_motor = float(plant_params(s).drivetrain.inertia.sum()) / gear_ratio(s) ** 2 / n_units(s)
     kt = float(ed.torque_constant(drive))
     speed = sc.speed_ctl_params(j_motor, s.speed_loop_bandwidth, kt, float(drive.i_max))
@@ -497,7 +497,7 @@ def _initial_power(s: VehicleSpec, p: VehicleParams, hover: TrimPoint):
         torque = hover.rotor_torque / (dp.eta_rotor * dp.eta_drive * dp.gear_ratio)
     else:
         torque = rotor_power / n_units(s) / (s.omega_nominal * gear_ratio(s)) / s.eta_gear
-    power = initial_electric_state(elec, n_units(s), torque)
+    power = initial_electric_state(elec, n_units(s), torque, packs=s.battery_packs)
     if s.powertrain == "hybrid":
         power = initial_hybrid_state(p.power, power, electric_demand(s, rotor_power), sigma)
     return power

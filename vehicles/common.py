@@ -73,6 +73,8 @@ class VehicleSpec:
     powertrain: str = "electric"  # one of POWERTRAINS; names the parts below it needs
     motors: MotorSpec | None = None  # electric, hybrid
     battery_energy: float | None = None  # [J] electric, hybrid
+    battery_packs: int = 1  # packs in parallel on the bus, battery_energy / battery_packs each
+    #   (sim_jax.battery), each a fault slot batteryK
     engines: EngineSpec | None = None  # turboshaft, hybrid
     gearbox_inertia: float = 0.0  # rotor gearbox without a motor, rotor-equivalent [kg m^2]
     n_rotors: int = 4
@@ -128,5 +130,6 @@ class VehicleSpec:
             parts.append(f"{self.engines.count} turboshaft(s) MRP {self.engines.mrp / 1e3:.0f} kW each,"
                          f" fuel {self.engines.fuel_capacity:.0f} kg")
         if self.battery_energy:
-            parts.append(f"battery {self.battery_energy / 3.6e6:.1f} kWh")
+            packs = f" in {self.battery_packs} packs" if self.battery_packs > 1 else ""
+            parts.append(f"battery {self.battery_energy / 3.6e6:.1f} kWh{packs}")
         return f"{self.powertrain}: " + ", ".join(parts)

@@ -41,6 +41,7 @@ SPEC_KEYS = {
     "eta_clutch": "eta_clutch",
     "eta_cross": "eta_cross",
     "battery_energy": "battery_energy_J",
+    "battery_packs": "battery_packs",
     "profile_drag": "blade_cd0",
     "hub_inertia": "hub_inertia_kg_m2",
     "leg_length": "leg_length_m",
@@ -76,7 +77,7 @@ def spec_params(s: VehicleSpec) -> dict[str, float]:
     out: dict[str, float] = {}
     for f in dataclasses.fields(s):
         value = getattr(s, f.name)
-        if isinstance(value, str) or value is None:
+        if isinstance(value, str) or value is None or (f.name == "battery_packs" and s.battery_energy is None):
             continue
         key = SPEC_KEYS[f.name]
         if isinstance(key, dict):

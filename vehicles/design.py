@@ -10,6 +10,10 @@ it re-sizes:
 
 - ``battery_energy_kwh``: the battery's energy; the gross mass changes by the pack mass at the
   NASA basis of 400 Wh/kg (sim_jax.battery.pack_params, DESIGN.md 8).
+- ``battery_packs``: the battery split into this many equal packs in parallel on the bus, each
+  its own fault slot (sim_jax.battery); the gross mass changes by PACK_OVERHEAD_KG per pack
+  added (EST: the cells are the same, each added pack brings its contactors, fuse, BMS and an
+  enclosure with propagation barriers).
 - ``motor_continuous_torque_nm``: each drive's continuous (MCP) torque at its rated speed, the
   peak (IRP) torque keeping its ratio to it; the gross mass changes by the motors' mass at
   MOTOR_SPECIFIC_POWER of IRP (the vehicle files' estimate, ~10 kW/kg for a 125 kW PMSM).
@@ -39,6 +43,8 @@ from vehicles.common import VehicleSpec
 BATTERY_SPECIFIC_ENERGY = 400.0 * 3600.0  # [J/kg] NASA pack basis (sim_jax.battery.pack_params)
 MOTOR_SPECIFIC_POWER = 10.0e3  # [W/kg of IRP] EST: the vehicle files' 125 kW-class PMSM, ~10 kW/kg (~12 kg)
 KWH = 3.6e6  # [J]
+PACK_OVERHEAD_KG = 5.0  # [kg per pack] EST: HV contactor pair and fuse ~2 kg, BMS and harness ~1 kg,
+#   enclosure walls and fire barrier ~2 kg
 
 
 class DesignError(ValueError):
@@ -59,6 +65,7 @@ class Parameter:
     put: Callable[[VehicleSpec, float], VehicleSpec]  # the vehicle with it set (and re-sized)
     relative: tuple[float, float] | None = None  # allowed range as multiples of the vehicle's value
     absolute: tuple[float, float] | None = None  # allowed range in the key's unit
+    integer: bool = False  # a count: only whole values
 
 
 def _electric(s: VehicleSpec) -> bool:
@@ -69,6 +76,11 @@ def _battery(s: VehicleSpec, kwh: float) -> VehicleSpec:
     energy = kwh * KWH
     mass = s.gross_mass + (energy - s.battery_energy) / BATTERY_SPECIFIC_ENERGY
     return dataclasses.replace(s, battery_energy=energy, gross_mass=mass)
+
+
+def _packs(s: VehicleSpec, n: float) -> VehicleSpec:
+    mass = s.gross_mass + (n - s.battery_packs) * PACK_OVERHEAD_KG
+    return dataclasses.replace(s, battery_packs=int(n), gross_mass=mass)
 
 
 def _motors(s: VehicleSpec, mcp: float, irp: float) -> VehicleSpec:
@@ -89,6 +101,9 @@ PARAMETERS: dict[str, Parameter] = {  # in the order applied: gross_mass_kg last
     "battery_energy_kwh": Parameter(
         "battery energy [kWh]",
         lambda s: s.battery_energy is not None, lambda s: s.battery_energy / KWH, _battery, relative=(0.25, 4.0)),
+    "battery_packs": Parameter(
+        "battery packs in parallel on the bus [-]",
+        lambda s: s.battery_energy is not None, lambda s: s.battery_packs, _packs, absolute=(1, 8), integer=True),
     "motor_continuous_torque_nm": Parameter(
         "each drive's continuous torque at rated speed [N m] (peak keeps its ratio)",
         _electric, lambda s: s.motors.mcp / s.motors.rated_speed, _torque, relative=(0.5, 3.0)),
@@ -129,6 +144,8 @@ def check(s: VehicleSpec, key: str, value: float) -> None:
         rng = f"{lo:g}-{hi:g}"
     if not lo <= value <= hi:
         raise DesignError(key, f"{value:g} is outside {rng}")
+    if p.integer and value != int(value):
+        raise DesignError(key, f"{value:g} is not a whole number of {p.doc.split(' [')[0]}")
 
 
 def variant(s: VehicleSpec, overrides: dict[str, float]) -> VehicleSpec:

@@ -120,10 +120,10 @@ def _battery(spec: VehicleSpec, p: VehicleParams, s: VehicleState, v: dict[str, 
         return s
     hybrid = spec.powertrain == "hybrid"
     elec, pack_p = (s.power.elec, p.power.elec.battery) if hybrid else (s.power, p.power.battery)
-    pack = elec.battery
-    soc = np.float32(v.get("battery_soc", pack.soc))
-    pack = pack._replace(soc=soc, temp=np.float32(v.get("battery_temp_k", pack.temp)))
-    elec = elec._replace(battery=pack, v_bus=np.asarray(bt.open_circuit_voltage(pack_p, soc), np.float32))
+    pack = elec.battery  # every pack starts at the sample's SoC and temperature
+    soc = np.full_like(pack.soc, v.get("battery_soc", pack.soc[0]), np.float32)
+    pack = pack._replace(soc=soc, temp=np.full_like(pack.temp, v.get("battery_temp_k", pack.temp[0]), np.float32))
+    elec = elec._replace(battery=pack, v_bus=np.asarray(bt.open_circuit_voltage(pack_p, soc[0]), np.float32))
     return s._replace(power=s.power._replace(elec=elec) if hybrid else elec)
 
 
