@@ -47,7 +47,8 @@ def isa(altitude_m, delta_t_k=0.0):
 
 def gust(w: WindParams, t):
     """(3,) 1-cosine discrete gust velocity NED at time t [s] (MIL-F-8785C 3.7.3)."""
-    tau = (t - w.gust_t0) / w.gust_len
+    real = jnp.isfinite(w.gust_t0) & (w.gust_len > 0.0)  # no gust: t0 inf; its tau kept finite
+    tau = jnp.where(real, (t - jnp.where(real, w.gust_t0, 0.0)) / jnp.where(real, w.gust_len, 1.0), -1.0)
     shape = jnp.where((tau >= 0.0) & (tau <= 1.0), 0.5 * (1.0 - jnp.cos(2.0 * jnp.pi * tau)), 0.0)
     return w.gust_amp * shape
 

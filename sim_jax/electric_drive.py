@@ -181,8 +181,9 @@ def fault_torque(p: DriveParams, f: F.FaultSet, n: int, t) -> tuple[jnp.ndarray,
     det.tree.eligible_index)."""
     two_pi = 2.0 * math.pi
     e, m = f.effect, f.magnitude
-    tau = t - f.onset  # time since onset [s] (negative before it)
     started = (f.component == Component.MOTOR) & (t >= f.onset)
+    tau = jnp.where(started, t - f.onset, 0.0)  # time since onset [s]; 0 before it (an unused
+    #   event's onset is inf: its sine would be NaN, and so would its gradient through the where)
     freq = jnp.where(e == Effect.TORQUE_RIPPLE, p.ripple_freq, p.sc_freq)
     wave = jnp.sin(two_pi * freq * tau)
     decay = jnp.exp(-jnp.maximum(tau, 0.0) / jnp.where(e == Effect.SHORT_CIRCUIT_1, p.sc1_tau, p.sc3_decay))

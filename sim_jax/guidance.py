@@ -10,6 +10,7 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
+from sim_jax import safe_math
 from sim_jax.mission import PHASE_CODE, Kind, MissionArrays
 from sim_jax.mitigation import CONTINUE, DIVERT, LAND_NOW, MITIGATIONS  # noqa: F401  (re-exported)
 
@@ -67,7 +68,7 @@ class Reference(NamedTuple):
 
 def approach(d, v_max, accel, k_pos):
     """Speed [m/s] towards a point d [m] ahead: v_max, braking at `accel`, then linear capture."""
-    mag = jnp.minimum(jnp.minimum(v_max, jnp.sqrt(2.0 * accel * jnp.abs(d))), k_pos * jnp.abs(d))
+    mag = jnp.minimum(jnp.minimum(v_max, safe_math.sqrt(2.0 * accel * jnp.abs(d))), k_pos * jnp.abs(d))
     return jnp.sign(d) * mag
 
 
@@ -179,7 +180,7 @@ def _divert(gp: GuidanceParams, gs: GuidanceState, x, h, vx, config):
     start = descent_distance(v_down, h - h_low, rate, brake)
     descend = jnp.abs(d) <= start
     # slowing to the descent speed at `brake` over the distance left before the descent
-    v_route = jnp.minimum(speed, jnp.sqrt(v_down * v_down + 2.0 * brake * jnp.maximum(jnp.abs(d) - start, 0.0)))
+    v_route = jnp.minimum(speed, safe_math.sqrt(v_down * v_down + 2.0 * brake * jnp.maximum(jnp.abs(d) - start, 0.0)))
     # not low and fast: the descent levels off LOW_SPEED_HEIGHT s of the speed commanded above
     # the low hover height, which it reaches as it stops
     h_goal = jnp.where(descend, h_low + LOW_SPEED_HEIGHT * jnp.abs(gs.vx_cmd), gs.h_hold)

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from sim_jax import atmosphere, controller, guidance, metrics, transmission
+from sim_jax import atmosphere, controller, guidance, metrics, safe_math, transmission
 from sim_jax import hazard as hz
 from sim_jax import electric_drive as ed
 from sim_jax.airframe import body_to_ned
@@ -236,7 +236,7 @@ def _environment(cfg: VehicleConfig, p: VehicleParams, s: VehicleState, h, v_ned
     rho, _, _ = atmosphere.isa(p.ground_altitude + h, p.delta_isa)
     turb = s.turb
     if cfg.turbulence:  # static: in calm air the PRNG's two loops per step are not compiled in
-        turb = atmosphere.dryden_step(p.wind, s.turb, jnp.linalg.norm(v_ned - p.wind.steady), h, s.k, cfg.dt)
+        turb = atmosphere.dryden_step(p.wind, s.turb, safe_math.norm(v_ned - p.wind.steady), h, s.k, cfg.dt)
     return rho, p.wind.steady + atmosphere.gust(p.wind, s.t) + turb, turb
 
 
@@ -294,7 +294,7 @@ def step(cfg: VehicleConfig, p: VehicleParams, s: VehicleState, f: FaultSet):
     finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(mech)]))
     # an upset (attitude or body rate past loss of control) absorbs the branch while its numbers
     # are still those of a flying vehicle
-    upset = (attitude > p.upset_attitude) | (jnp.linalg.norm(mech.body.rates) > p.upset_rate)
+    upset = (attitude > p.upset_attitude) | (safe_math.norm(mech.body.rates) > p.upset_rate)
     done = (contact & ~supported) | (kinds[gs.seg] == Kind.DONE) | upset | ~finite
 
     omega_rotor = mech.omega[rotor_nodes]
@@ -306,11 +306,11 @@ def step(cfg: VehicleConfig, p: VehicleParams, s: VehicleState, f: FaultSet):
     sample = metrics.Sample(
         rotor_speed_ratio=jnp.where(meant, speed_ratio, 1.0),
         attitude=attitude,
-        rate=jnp.linalg.norm(mech.body.rates),
+        rate=safe_math.norm(mech.body.rates),
         altitude_error=jnp.where(h > 1.0, s.alt_cmd - h, 0.0),
         path_deviation=jnp.abs(mech.body.pos[1]),
         contact_speed=jnp.where(contact, v_ned[2], 0.0),
-        contact_ground_speed=jnp.where(contact, jnp.sqrt(v_ned[0] ** 2 + v_ned[1] ** 2), 0.0),
+        contact_ground_speed=jnp.where(contact, safe_math.sqrt(v_ned[0] ** 2 + v_ned[1] ** 2), 0.0),
         energy_reserve=dout.energy_reserve,
         motor_power_ratio=dout.p_shaft / p_mcp,
         above_irp=jnp.any(dout.p_shaft > p_max * (1.0 + 1e-3)),
