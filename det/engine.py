@@ -150,7 +150,7 @@ class _Done:
     nodes: list[Node]
     res: list[dict[str, np.ndarray]]  # per batch: result_arrays of the part
     plans: list[Plan | None]  # per branch: its children plan (None: none planned)
-    truncated: list[float]  # per branch: P(a further fault the depth limit leaves unflown | branch)
+    truncated: list[Cut | None]  # per branch: the further faults the depth limit leaves unflown
     starts: list[list[np.ndarray]]  # per group flown: start-state leaves, row = position in it
     outcome: list[np.ndarray]  # per batch: Outcome codes
     decided_by: list[np.ndarray]  # per batch: rule texts
@@ -292,16 +292,26 @@ def plan(ctx: Context, node: Node, outcome: int, t_end: float, hazard: np.ndarra
                          mult, channel, rates)
 
 
-def truncated(ctx: Context, node: Node, outcome: int, t_end: float, hazard: np.ndarray) -> float:
-    """P(a further fault | branch) that the depth limit keeps from being flown: a surviving
-    branch at ``max_depth`` over the exposure its children would have had. Its mass stays in
-    the branch's leaf (and class), where any class may hold it: it is unresolved, as pruned
-    mass is."""
+@dataclass(frozen=True)
+class Cut:
+    """The further faults of a surviving branch at ``max_depth``, which the depth limit keeps
+    from being flown: P(any of them | branch) over the windows its children would have had,
+    kept with those windows so that rate samples re-weight it (det.uncertainty)."""
+
+    probability: float
+    windows: tuple[Window, ...]
+    hazard: np.ndarray  # (W, C) mean multiplier of each hazard channel per window
+
+
+def truncated(ctx: Context, node: Node, outcome: int, t_end: float, hazard: np.ndarray) -> Cut | None:
+    """The depth limit's :class:`Cut` of a finished branch (None below ``max_depth``, at the
+    root, or for an absorbed branch). Its mass stays in the branch's leaf (and class), where any
+    class may hold it: it is unresolved, as pruned mass is."""
     if node.depth < ctx.study.branching.max_depth or node.depth == 0 or Outcome(outcome) not in SURVIVORS:
-        return 0.0
+        return None
     ws, mult = _further_windows(ctx, node, t_end, hazard)
     modes, channel, rates = _eligible(ctx, node.path)
-    return further_fault(ws, modes, mult, channel, rates)
+    return Cut(further_fault(ws, modes, mult, channel, rates), tuple(ws), mult)
 
 
 def _eligible(ctx: Context, path: tuple[FaultMode, ...]) -> tuple[list[FaultMode], np.ndarray, dict[str, np.ndarray]]:

@@ -105,6 +105,8 @@ EXPOSURE = pa.schema(
         field("t_end", pa.float64(), "s", "window end"),
         field("hazard_multiplier", pa.list_(pa.float64()), "-",
            "mean rate multiplier of each hazard channel over the window, from the branch's flight"),
+        field("truncated", pa.bool_(), "-",
+              "a window of a branch at max_depth: its further faults were not flown (truncated mass)"),
     ]
 )
 

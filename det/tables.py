@@ -133,8 +133,8 @@ def pruned_mass(done: _Done) -> float:
 
 def truncated_mass(done: _Done) -> float:
     """Probability per flight of the further faults the depth limit left unflown (:func:`truncated`)."""
-    return math.fsum(nd.abs_probability * c for nd, c in zip(done.nodes, done.truncated)
-                     if nd.branch_id not in done.replaced)
+    return math.fsum(nd.abs_probability * c.probability for nd, c in zip(done.nodes, done.truncated)
+                     if c is not None and nd.branch_id not in done.replaced)
 
 
 def errored_mass(done: _Done) -> float:
@@ -224,9 +224,13 @@ def _modes(ctx: Context) -> pa.Table:
 
 
 def _exposure(done: _Done) -> pa.Table:
-    """The windows each planned branch's children were planned over (det.uncertainty), built
-    column by column (the fine study's are 246,466 rows)."""
+    """The windows each planned branch's children were planned over, and those a branch at the
+    depth limit would have branched over (``truncated``), for det.uncertainty; built column by
+    column (the fine study's are 246,466 rows)."""
     planned = [(nd.branch_id, p) for nd, p in zip(done.nodes, done.plans) if p is not None]
+    cuts = [(nd.branch_id, c) for nd, c in zip(done.nodes, done.truncated) if c is not None]
+    cut = np.r_[np.zeros(len(planned), bool), np.ones(len(cuts), bool)]
+    planned += cuts
     n = np.array([len(p.windows) for _, p in planned], dtype=np.int64)
     first = np.repeat(np.cumsum(n) - n, n)
     windows = [w for _, p in planned for w in p.windows]
@@ -241,6 +245,7 @@ def _exposure(done: _Done) -> pa.Table:
         pa.array([w.a for w in windows], pa.float64()),
         pa.array([w.b for w in windows], pa.float64()),
         pa.ListArray.from_arrays(pa.array(np.r_[0, np.cumsum(per_row)].astype(np.int32)), values),
+        pa.array(np.repeat(cut, n)),
     ]
     return pa.Table.from_arrays(cols, schema=results.schema.EXPOSURE)
 

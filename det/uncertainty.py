@@ -27,6 +27,8 @@ det.tree.window_probability, and p_c = lambda_m g_m,j / 3600 / Lambda_j * w_j fo
     P_c = P_b p_c,  P_root = 1  (with N parameter samples, det.hdet: one root each, P_root = 1/N)
     leaf_b = P_b exp(-H_end(b))  (planned b),  P_b  (absorbed, or at max depth)
     pruned = sum_b P_b (sum_j w_j - sum_{c of b} p_c)
+    truncated = sum_b P_b (1 - exp(-H_end(b)))  over the surviving b at max depth, H over the
+        windows their children would have had (exposure.parquet rows with ``truncated``)
 
 so the leaves and the pruned mass of every sample sum to one. Class k per flight: the sum of its
 leaves; per flight hour: that over the mission hours T_h.
@@ -45,6 +47,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pyarrow as pa
@@ -69,7 +72,8 @@ class Tree:
     median: np.ndarray  # (O,) catalog rate [1/h]
     members: np.ndarray  # (O, M) 1 where catalog mode o is a member of flown mode m
     allowed: np.ndarray  # (C, M) 1 where flown mode m counts in exposure kind c (phase, failed slots)
-    planned: np.ndarray  # (P,) branch rows that were planned
+    planned: np.ndarray  # (P,) branch rows with exposure windows: planned, or cut by the depth limit
+    cut: np.ndarray  # (P,) bool: at max_depth, its windows those of the further faults not flown
     kind: np.ndarray  # (W, P) exposure kind of window w of planned branch p (pad: no mode)
     duration: np.ndarray  # (W, P) window length [s] (pad: 0)
     hazard: np.ndarray  # (W, P, C + 1) hazard channel multipliers; column C (constant) is 1
@@ -111,8 +115,9 @@ def _failed_slots(b, events, flown: dict[str, int], slot: list[str]) -> tuple[di
 
 
 def _windows(exposure, row: dict[int, int], failed: dict, n_channels: int) -> tuple[np.ndarray, ...]:
-    """Planned branch rows (P,), and per window (P, W): exposure kind, length [s], start [s],
-    hazard multipliers (P, W, C + 1); a kind is (phase, failed slots), kind 0 pads."""
+    """Rows (P,) of the branches with windows, whether each is a depth-limit cut (P,), and per
+    window (P, W): exposure kind, length [s], start [s], hazard multipliers (P, W, C + 1); a kind
+    is (phase, failed slots), kind 0 pads."""
     kinds: dict[tuple[str, frozenset[str]], int] = {("", frozenset()): 0}
     e = exposure.sort_values(["branch_id", "window"])
     bids = e.branch_id.to_numpy()
@@ -130,7 +135,10 @@ def _windows(exposure, row: dict[int, int], failed: dict, n_channels: int) -> tu
     if n_channels and len(e):
         hazard[p, w, :n_channels] = np.stack(e.hazard_multiplier.to_numpy())
     planned = np.array([row[bid] for bid in ids.tolist()], dtype=np.int64)
-    return planned, kind, duration, start, hazard, kinds
+    cut = np.zeros(len(ids), bool)  # a run before the column: no cut recorded
+    if "truncated" in e:
+        cut[p[e.truncated.to_numpy(dtype=bool)]] = True
+    return planned, cut, kind, duration, start, hazard, kinds
 
 
 def _allowed(kinds: dict, slot: list[str], phases: list) -> np.ndarray:
@@ -159,7 +167,7 @@ def load_tree(out: Path) -> Tree:
     mode_of, failed = _failed_slots(b, events, flown, slot)
     channel = first.hazard_channel.to_numpy() if "hazard_channel" in first else np.full(len(first), -1)
     n_channels = int(channel.max(initial=-1)) + 1
-    planned, kind, duration, start, hazard, kinds = _windows(exposure, row, failed, n_channels)
+    planned, cut, kind, duration, start, hazard, kinds = _windows(exposure, row, failed, n_channels)
     rooted = np.flatnonzero(b.parent_id.to_numpy() >= 0)
     order = rooted[np.argsort(b.depth.to_numpy()[rooted], kind="stable")]
     plan_of = {r: p for p, r in enumerate(planned.tolist())}
@@ -177,6 +185,7 @@ def load_tree(out: Path) -> Tree:
         members,
         _allowed(kinds, slot, list(first.phases)),
         planned,
+        cut,
         kind.T.copy(),
         duration.T.copy(),
         hazard.transpose(1, 0, 2).copy(),
@@ -195,9 +204,17 @@ def load_tree(out: Path) -> Tree:
     )
 
 
-def leaf_probabilities(tree: Tree, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Leaf probability of every branch (N, S) and the pruned mass (S,) for standard normal
-    draws ``z`` (S, K) of the rates (module docstring). Samples are the last axis."""
+class Reweighted(NamedTuple):
+    """A tree's probabilities under S rate samples (samples last)."""
+
+    leaf: np.ndarray  # (N, S) leaf probability of every branch
+    pruned: np.ndarray  # (S,) mass of the children not flown
+    truncated: np.ndarray  # (S,) mass of the further faults below the branches at max_depth (in their leaves)
+
+
+def leaf_probabilities(tree: Tree, z: np.ndarray) -> Reweighted:
+    """Leaf probabilities, pruned and truncated mass for standard normal draws ``z`` (S, K) of
+    the rates (module docstring)."""
     lam = tree.members.T @ (tree.median[:, None] * np.exp(tree.sigma[tree.rate_of, None] * z.T[tree.rate_of]))
     per_s = lam / SECONDS_PER_HOUR  # (M, S) flown mode rates [1/s]
     total = np.zeros(tree.kind.shape + (len(z),))  # (W, P, S) Lambda_j [1/s], summed per channel
@@ -216,25 +233,29 @@ def leaf_probabilities(tree: Tree, z: np.ndarray) -> tuple[np.ndarray, np.ndarra
         level = tree.depth == d
         absolute[tree.child[level]] = absolute[tree.parent[level]] * p[level]
     leaf = absolute.copy()
-    leaf[tree.planned] *= np.exp(-(h_start[-1] + h[-1]))
+    h_end, planned, cut = h_start[-1] + h[-1], tree.planned[~tree.cut], tree.planned[tree.cut]
+    leaf[planned] *= np.exp(-h_end[~tree.cut])  # a cut branch keeps its further faults' mass
     kept = tree.children_of @ p  # (P, S) sum of each planned branch's children
-    pruned = np.sum(absolute[tree.planned] * (w.sum(axis=0) - kept), axis=0)
-    return leaf, pruned
+    pruned = np.sum((absolute[tree.planned] * (w.sum(axis=0) - kept))[~tree.cut], axis=0)
+    truncated = np.sum(absolute[cut] * -np.expm1(-h_end[tree.cut]), axis=0)
+    return Reweighted(leaf, pruned, truncated)
 
 
 def class_samples(tree: Tree, z: np.ndarray) -> dict[str, np.ndarray]:
-    """Probability per flight of every outcome class and ``pruned`` for each sample (S,)."""
+    """Probability per flight of every outcome class, ``pruned`` and ``truncated`` for each
+    sample (S,)."""
     names = [c.name.lower() for c in Outcome]
     member = np.array([tree.outcome == n for n in names], dtype=float)  # (classes, N)
     work = max(len(tree.outcome), tree.kind.size)
     step = max(1, CHUNK_ELEMENTS // work)
-    classes, pruned = [], []
+    classes, pruned, truncated = [], [], []
     for k in range(0, len(z), step):
-        leaf, rest = leaf_probabilities(tree, z[k : k + step])
-        classes.append(member @ leaf)
-        pruned.append(rest)
+        r = leaf_probabilities(tree, z[k : k + step])
+        classes.append(member @ r.leaf)
+        pruned.append(r.pruned)
+        truncated.append(r.truncated)
     by_class = np.concatenate(classes, axis=1)
-    return dict(zip(names, by_class)) | {"pruned": np.concatenate(pruned)}
+    return dict(zip(names, by_class)) | {"pruned": np.concatenate(pruned), "truncated": np.concatenate(truncated)}
 
 
 def importance(tree: Tree, z: np.ndarray, p_cat: np.ndarray) -> np.ndarray:

@@ -124,7 +124,7 @@ def test_best_first_with_hazards_parameter_samples_and_rate_samples(tmp_path):
     per_class = smp[[c for c in smp.columns if c.startswith("p_")]].sum(axis=1)
     assert per_class.to_numpy() == pytest.approx(1.0, abs=1e-12)
     tree = load_tree(out)
-    leaf, pruned = leaf_probabilities(tree, tree.sigma[None, :] * 0.0)
+    leaf, pruned, _ = leaf_probabilities(tree, tree.sigma[None, :] * 0.0)
     # (the re-weighting takes the pruned mass as windows minus children: ~1e-3 less ~1e-3, to 1e-17)
     assert pruned[0] == pytest.approx(man["pruned_probability"], abs=1e-17)
     assert (out / "uncertainty.parquet").exists()

@@ -85,11 +85,14 @@ def test_survivors_of_a_motor_loss_fail_at_the_hotter_rate_and_rate_sampling_agr
     assert np.allclose(ratio, _g(370.0), rtol=1e-3) and _g(370.0) > 4.0
     assert math.fsum(b.leaf_probability) == pytest.approx(1.0, abs=1e-12)
     tree = load_tree(out)
-    leaf, pruned = leaf_probabilities(tree, np.zeros((1, len(tree.rate_ids))))
+    leaf, pruned, cut = leaf_probabilities(tree, np.zeros((1, len(tree.rate_ids))))
     assert np.allclose(leaf[:, 0], b.leaf_probability, rtol=1e-12, atol=0)
+    # the depth limit's unflown faults, re-weighted with the hotter survivors' multipliers
+    truncated = pq.read_table(out / "summary.parquet").to_pandas().set_index("outcome").probability_per_flight["truncated"]
+    assert truncated > 0 and cut[0] == pytest.approx(truncated, rel=1e-9)
     z = np.random.default_rng(3).standard_normal((50, len(tree.rate_ids)))
     tree = dataclasses.replace(tree, sigma=np.full_like(tree.sigma, 0.7))
-    leaf, pruned = leaf_probabilities(tree, z)
+    leaf, pruned, _ = leaf_probabilities(tree, z)
     assert np.allclose(leaf.sum(axis=0) + pruned, 1.0, atol=1e-12)
     flat = constant_rate_classes(out)  # the same tree at constant rates is the constant-rate run
     by_class = base.groupby("outcome").leaf_probability.sum()

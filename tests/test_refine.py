@@ -153,7 +153,7 @@ def test_refined_run_gives_the_fine_grid_answer_with_fewer_branches(tmp_path):
     assert f"{ref.at['critical', 'discretisation_bound']:.3e}" in html
     assert f"refined: {man['refine']['replaced']} windows bisected" in html
     # rate uncertainty rebuilds every refined branch's probability from the run folder
-    leaf, pruned = leaf_probabilities(load_tree(out), np.zeros((1, 3)))
+    leaf, pruned, _ = leaf_probabilities(load_tree(out), np.zeros((1, 3)))
     assert leaf[:, 0] == pytest.approx(b.sort_values("branch_id").leaf_probability, rel=1e-12)
 
 
@@ -235,7 +235,7 @@ def test_halves_below_the_cutoff_are_pruned_and_still_accounted_for(tmp_path):
     assert (b.abs_probability[b.depth > 0] >= 2e-9).all() and man["pruned_probability"] > 0
     total = math.fsum(b.leaf_probability) + man["pruned_probability"]
     assert total == pytest.approx(1.0, abs=1e-14)
-    _, pruned = leaf_probabilities(load_tree(out), np.zeros((1, 3)))
+    _, pruned, _ = leaf_probabilities(load_tree(out), np.zeros((1, 3)))
     assert pruned[0] == pytest.approx(man["pruned_probability"], rel=1e-9)
     assert summary.at["pruned", "probability_per_flight"] == man["pruned_probability"]
 
@@ -262,7 +262,7 @@ def test_refined_halves_keep_the_parents_hazard_multipliers(tmp_path):
     exp = pq.read_table(out / "exposure.parquet").to_pandas()
     assert np.allclose(np.stack(exp.hazard_multiplier[exp.branch_id == 0]), g, rtol=1e-9)
     assert math.fsum(b.leaf_probability) + man["pruned_probability"] == pytest.approx(1.0, abs=1e-12)
-    leaf, _ = leaf_probabilities(load_tree(out), np.zeros((1, 3)))
+    leaf, _, _ = leaf_probabilities(load_tree(out), np.zeros((1, 3)))
     assert leaf[:, 0] == pytest.approx(b.leaf_probability, rel=1e-12)
 
 

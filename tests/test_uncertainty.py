@@ -60,12 +60,12 @@ def test_no_spread_gives_the_run_back_in_every_sample(tmp_path):
     summary = table(out, "summary.parquet").set_index("outcome")
     bands = table(out, "uncertainty.parquet").set_index("outcome")
     assert (summary.probability_per_flight > 0).sum() >= 4  # none, minor, major, catastrophic...
-    for cls, p in summary.probability_per_flight.drop(["pruned", "truncated"]).items():  # truncated: at the catalog rates
+    for cls, p in summary.probability_per_flight.drop(["pruned"]).items():
         for col in ("mean", "p05", "p50", "p95"):
             assert bands.loc[cls, f"{col}_per_flight"] == pytest.approx(p, rel=1e-12, abs=1e-300)
             assert bands.loc[cls, f"{col}_per_fh"] == pytest.approx(p / HOURS, rel=1e-12, abs=1e-300)
     b = table(out, "branches.parquet").sort_values("branch_id")
-    leaf, pruned = leaf_probabilities(load_tree(out), np.zeros((2, 4 + 4 + 1 + 2)))
+    leaf, pruned, _ = leaf_probabilities(load_tree(out), np.zeros((2, 4 + 4 + 1 + 2)))
     np.testing.assert_allclose(leaf[:, 1], b.leaf_probability.to_numpy(), rtol=1e-12, atol=0)
     assert pruned[0] > 0  # the cutoff pruned something, and the same as the run says
     # the pruned mass is a difference (planned fault mass less the kept children): exact to
@@ -82,10 +82,34 @@ def test_leaves_and_pruned_mass_sum_to_one_in_every_sample(tmp_path):
     out = run(tmp_path, modes(3.0, 10.0, 5.0), 0, probability_cutoff=1e-8)
     tree = load_tree(out)
     z = np.random.default_rng(1).standard_normal((300, len(tree.rate_ids))) * 2.0  # wide
-    leaf, pruned = leaf_probabilities(tree, z)
+    leaf, pruned, _ = leaf_probabilities(tree, z)
     assert pruned.min() > 0 and np.ptp(pruned) > 0
     np.testing.assert_allclose(leaf.sum(axis=0) + pruned, 1.0, rtol=0, atol=1e-12)
     assert not (out / "uncertainty.parquet").exists()  # rate_samples = 0: off
+
+
+@pytest.mark.parametrize("max_depth", [1, 2])
+def test_rate_samples_reweight_the_truncated_mass(tmp_path, max_depth):
+    """The further faults below the branches at max_depth: at the catalog rates the run's
+    truncated mass, in every sample inside the leaves (which still sum to one with the pruned
+    mass), and with every rate doubled about 2^(d + 1) times as large at depth d (the branch's
+    own d faults and its further one each double, less the exp(-H) curvature)."""
+    out = run(tmp_path, modes(3.0, 3.0, 3.0), 5, max_depth=max_depth, probability_cutoff=1e-10)
+    summary = table(out, "summary.parquet").set_index("outcome")
+    t0 = summary.loc["truncated", "probability_per_flight"]
+    assert t0 > 0
+    exposure = table(out, "exposure.parquet")
+    b = table(out, "branches.parquet").set_index("branch_id")
+    assert set(b.loc[exposure.branch_id[exposure.truncated], "depth"]) == {max_depth}
+    tree = load_tree(out)
+    k = np.log(2.0) / tree.sigma[0]  # every rate x 2 (one error factor for all of them)
+    r = leaf_probabilities(tree, np.array([[0.0] * len(tree.rate_ids), [k] * len(tree.rate_ids)]))
+    assert r.truncated[0] == pytest.approx(t0, rel=1e-9)
+    assert r.truncated[1] / r.truncated[0] == pytest.approx(2.0 ** (max_depth + 1), rel=2e-3)
+    assert r.truncated[1] / r.truncated[0] < 2.0 ** (max_depth + 1)
+    np.testing.assert_allclose(r.leaf.sum(axis=0) + r.pruned, 1.0, rtol=0, atol=1e-12)
+    bands = table(out, "uncertainty.parquet").set_index("outcome")
+    assert bands.loc["truncated", "p05_per_flight"] < t0 < bands.loc["truncated", "p95_per_flight"]
 
 
 def test_spread_moves_the_classes_and_the_shaft_rate_drives_the_catastrophic_band(tmp_path):
