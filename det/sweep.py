@@ -40,12 +40,26 @@ def variants(study: Study) -> list[tuple[float, Study]]:
     return out
 
 
-def table(parameter: str, runs: list[tuple[float, Path]], cannot: dict[float, str] | None = None) -> pd.DataFrame:
+def reference(study: Study) -> float:
+    """The sweep's value nearest the vehicle's own (its base design, other overrides applied):
+    what each value's change is measured from."""
+    from vehicles import registry
+    from vehicles.design import values
+
+    (parameter, swept), = study.design.sweep.items()
+    own = values(registry.spec(study.vehicle.variant))[parameter]
+    return min(swept, key=lambda v: abs(v - own))
+
+
+def table(parameter: str, runs: list[tuple[float, Path]], cannot: dict[float, str] | None = None,
+          ref: float | None = None) -> pd.DataFrame:
     """One row per value and class: the run's summary (probability per flight and per FH, the
     time-grid bound) with the unresolved mass (pruned + truncated + errored: any class may hold
     it), the variant's gross mass, and the rate-uncertainty band where the run sampled rates.
     ``cannot``: {value: why} for the values whose nominal flight does not fly the mission (no
-    run; their probabilities are null, ``flies_mission`` false)."""
+    run; their probabilities are null, ``flies_mission`` false). With ``ref`` (a value flown:
+    :func:`reference`), each row's change per FH and in gross mass from that value's, and the
+    change per kg (null where the mass does not change): what a kg of the change buys."""
     nan = float("nan")
     rows = [{"parameter": parameter, "value": v, "outcome": cls, "flies_mission": False, "note": why}
             for v, why in (cannot or {}).items() for cls in CLASSES]
@@ -74,12 +88,21 @@ def table(parameter: str, runs: list[tuple[float, Path]], cannot: dict[float, st
                 "run": str(run),
             })
     frame = pd.DataFrame(rows, columns=COLUMNS)
+    base = frame[frame["value"] == ref].set_index("outcome") if ref is not None else frame.iloc[:0]
+    if len(base):
+        by = frame["outcome"]
+        frame["reference"] = frame["value"] == ref
+        frame["change_per_fh"] = frame["probability_per_fh"] - by.map(base["probability_per_fh"])
+        frame["mass_change_kg"] = frame["gross_mass_kg"] - by.map(base["gross_mass_kg"])
+        moved = frame["mass_change_kg"].abs() > 1e-9
+        frame["change_per_fh_per_kg"] = (frame["change_per_fh"] / frame["mass_change_kg"]).where(moved)
     return frame.sort_values(["value", "outcome"], key=_class_order, kind="stable").reset_index(drop=True)
 
 
 COLUMNS = ("parameter", "value", "vehicle", "outcome", "flies_mission", "note", "gross_mass_kg",
            "probability_per_flight", "probability_per_fh", "discretisation_bound", "unresolved_per_flight",
-           "bound_per_fh", "target_per_fh", "p05_per_fh", "p95_per_fh", "run")
+           "bound_per_fh", "target_per_fh", "p05_per_fh", "p95_per_fh", "run", "reference", "change_per_fh",
+           "mass_change_kg", "change_per_fh_per_kg")
 
 
 def first_component(path) -> str:
@@ -128,6 +151,20 @@ def lines(frame: pd.DataFrame) -> list[str]:
     head = f"{frame['parameter'].iloc[0]:>28} " + " ".join(f"{c:>13}" for c in CLASSES) + "   [1/FH]"
     return [head] + [f"{v:>28g} " + (" ".join(f"{wide.loc[v, c]:>13.3g}" for c in CLASSES) if flies[v]
                                      else "   cannot fly the mission without a fault") for v in wide.index]
+
+
+def change_lines(frame: pd.DataFrame, cls: str = "catastrophic") -> list[str]:
+    """Per value, the change of class ``cls`` per FH from the reference value's, its mass and
+    per kg (none without a reference flown)."""
+    rows = frame[(frame["outcome"] == cls) & frame["flies_mission"] & frame["reference"].notna()]
+    if not len(rows) or not rows["reference"].any():
+        return []
+    ref = rows.loc[rows["reference"].astype(bool), "value"].iloc[0]
+    out = [f"{cls} per FH against {frame['parameter'].iloc[0]} = {ref:g}:"]
+    for r in rows[~rows["reference"].astype(bool)].itertuples():
+        per_kg = "" if pd.isna(r.change_per_fh_per_kg) else f" ({r.change_per_fh_per_kg:+.2g} per kg)"
+        out.append(f"{r.value:>28g}  {r.change_per_fh:+.3g} for {r.mass_change_kg:+.1f} kg{per_kg}")
+    return out
 
 
 def component_lines(shares: pd.DataFrame, cls: str = "catastrophic", top: int = 3) -> list[str]:

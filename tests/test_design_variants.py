@@ -148,6 +148,13 @@ def test_a_sweep_flies_one_variant_per_value_and_tabulates_them(tmp_path, capsys
     shares = pd.read_parquet(out / "sweep_components.parquet")
     assert set(shares["component"]) <= {"battery", "none"}
     np.testing.assert_allclose(shares.groupby(["value", "outcome"])["share"].sum(), 1.0)
+    # the change from the vehicle's own value (one pack), its mass and per kg
+    two = frame[frame["value"] == 2].set_index("outcome")
+    assert frame[frame["value"] == 1]["reference"].all() and not two["reference"].any()
+    assert (frame[frame["value"] == 1]["change_per_fh"] == 0.0).all()
+    assert two["mass_change_kg"].tolist() == pytest.approx([design.PACK_OVERHEAD_KG] * 4)
+    np.testing.assert_allclose(two["change_per_fh_per_kg"], two["change_per_fh"] / design.PACK_OVERHEAD_KG)
+    assert "catastrophic per FH against battery_packs = 1:" in printed
     wide = frame.pivot(index="value", columns="outcome", values="probability_per_flight")
     sev = wide.loc[1.0]  # the one pack's severe failure ends worse than either of two packs'
     assert sev["catastrophic"] + sev["critical"] > wide.loc[2.0, "catastrophic"] + wide.loc[2.0, "critical"]

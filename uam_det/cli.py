@@ -60,13 +60,14 @@ def _sweep(args, study, out: Path) -> int:
         except NominalFlightError as err:  # a design answer too: this value cannot fly the mission
             print(f"{sweep.folder(parameter, value)}: {err.what}", flush=True)
             cannot[value] = err.what
-    frame = sweep.table(parameter, folders, cannot)
+    ref = sweep.reference(study)
+    frame = sweep.table(parameter, folders, cannot, ref if any(v == ref for v, _ in folders) else None)
     shares = sweep.component_shares(parameter, folders)
     print(f"sweep: {sweep.write(out, frame)}, {sweep.write(out, shares, sweep.COMPONENTS_FILE)}")
     from reports.sweep import sweep_figure
 
     print(f"sweep figure: {sweep_figure(frame, out)}")
-    print("\n".join(sweep.lines(frame) + sweep.component_lines(shares)))
+    print("\n".join(sweep.lines(frame) + sweep.change_lines(frame) + sweep.component_lines(shares)))
     return 0
 
 
