@@ -176,6 +176,15 @@ def test_a_sweep_flies_one_variant_per_value_and_tabulates_them(tmp_path, capsys
     assert expand_sweeps([out, runs[0][1]]) == [r for _, r in runs] + [runs[0][1]]
 
 
+def test_overrides_equal_to_the_vehicles_own_values_are_the_vehicle_itself():
+    base = registry.spec("quad_electric")
+    assert design.variant(base, {"battery_packs": 1.0}) is base  # its design is the base's
+    assert design.variant(base, {"battery_packs": 1.0, "gross_mass_kg": base.gross_mass}) is base
+    assert design.variant(base, {"battery_packs": 2.0}).name == "quad_electric[battery_packs=2.0]"
+    with pytest.raises(design.DesignError, match="outside"):
+        design.variant(base, {"battery_packs": 0.0})
+
+
 def test_a_split_battery_adds_its_pack_overheads_and_keeps_the_energy():
     base = registry.spec("quad_electric")
     v = registry.spec("quad_electric[battery_packs=4.0]")

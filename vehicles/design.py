@@ -150,11 +150,12 @@ def check(s: VehicleSpec, key: str, value: float) -> None:
 
 def variant(s: VehicleSpec, overrides: dict[str, float]) -> VehicleSpec:
     """Vehicle ``s`` with ``overrides`` {key: value} applied (each checked), named as a variant
-    (``s`` itself without overrides)."""
-    if not overrides:
-        return s
+    (``s`` itself without overrides, or where each equals the vehicle's own value: the same
+    vehicle, whose design is the base's)."""
     for key, value in overrides.items():
         check(s, key, value)
+    if all(value == PARAMETERS[key].get(s) for key, value in overrides.items()):
+        return s
     out = s
     for key in PARAMETERS:
         if key in overrides:
