@@ -47,6 +47,30 @@ def test_a_damaged_file_is_computed_again_and_an_unwritable_cache_still_answers(
     assert not list(tmp_path.glob("**/*.tmp"))
 
 
+def test_the_least_recently_used_designs_beyond_the_limit_are_removed(tmp_path, monkeypatch):
+    import os
+
+    monkeypatch.setenv("UAM_DET_CACHE", str(tmp_path))
+    specs = [dataclasses.replace(SPEC, gross_mass=SPEC.gross_mass + k) for k in range(4)]
+    compute, calls = _counting(np.zeros(1000))  # ~8 kB a file
+    for k, s in enumerate(specs[:3]):
+        disk_cache.cached("test", s, compute)
+        for p in (tmp_path / "designs").glob("*.pkl"):  # older files, one second apart
+            os.utime(p, (p.stat().st_mtime - 10, p.stat().st_mtime - 10))
+    size = next((tmp_path / "designs").glob("*.pkl")).stat().st_size
+    disk_cache.cached("test", specs[0], compute)  # read: the first is now the most recent
+    assert len(calls) == 3
+    monkeypatch.setattr(disk_cache, "MAX_BYTES", 3 * size)
+    disk_cache.cached("test", specs[3], compute)  # a fourth: one must go, the least recently used
+    left = len(list((tmp_path / "designs").glob("*.pkl")))
+    assert left == 3 and len(calls) == 4
+    disk_cache.cached("test", specs[0], compute)  # kept
+    disk_cache.cached("test", specs[2], compute)  # kept
+    assert len(calls) == 4
+    disk_cache.cached("test", specs[1], compute)  # the one removed: designed again
+    assert len(calls) == 5
+
+
 def test_designs_come_back_from_the_disk_bit_for_bit():
     """Every array of the quadrotor's designs (trims, linearisations, gains, allocation tables)
     and every number of its envelopes survives the round trip."""

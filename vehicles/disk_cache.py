@@ -11,7 +11,9 @@ the numerical libraries, so it is kept under ``$UAM_DET_CACHE/designs/`` (defaul
 edited model file or an upgraded library designs afresh. A file that cannot be read (a partial
 write elsewhere, another version's pickle) is designed again and overwritten; one that cannot be
 written only costs the next run its design. Files are written whole or not at all (a temporary
-file renamed into place).
+file renamed into place). Every edit of the code and every design variant adds files (an
+octocopter's designs are ~8 MB), so after each write the least recently used ones beyond
+:data:`MAX_BYTES` are removed (a read marks a file used).
 """
 from __future__ import annotations
 
@@ -32,6 +34,7 @@ import sim_jax
 import vehicles
 
 T = TypeVar("T")
+MAX_BYTES = 1 << 30  # designs kept on disk, at most [bytes]: ~100 octocopter variants
 
 
 def cache_dir() -> Path:
@@ -63,7 +66,9 @@ def cached(kind: str, spec, compute: Callable[[], T]) -> T:
     path = cache_dir() / "designs" / f"{spec.name}-{kind}-{key}.pkl"
     try:
         with path.open("rb") as f:
-            return pickle.load(f)
+            value = pickle.load(f)
+        os.utime(path)  # used: the last to be pruned
+        return value
     except Exception:  # absent, partial, or another version's: design afresh  # noqa: BLE001
         pass
     value = compute()
@@ -76,6 +81,28 @@ def cached(kind: str, spec, compute: Callable[[], T]) -> T:
         with os.fdopen(fd, "wb") as f:
             pickle.dump(value, f, protocol=pickle.HIGHEST_PROTOCOL)
         os.replace(tmp, path)
+        prune(path.parent, keep=path)
     except OSError:
         Path(tmp).unlink(missing_ok=True)
     return value
+
+
+def prune(folder: Path, keep: Path, max_bytes: int | None = None) -> None:
+    """Remove the least recently used ``*.pkl`` of ``folder`` until the rest fit in
+    ``max_bytes`` (default :data:`MAX_BYTES`), never ``keep``; a file another process removed
+    first is skipped."""
+    limit = MAX_BYTES if max_bytes is None else max_bytes
+    files = []
+    for p in folder.glob("*.pkl"):
+        try:
+            st = p.stat()
+        except OSError:
+            continue
+        files.append((st.st_mtime, st.st_size, p))
+    total = sum(size for _, size, _ in files)
+    for _, size, p in sorted(files, key=lambda f: f[0]):
+        if total <= limit:
+            break
+        if p != keep:
+            p.unlink(missing_ok=True)
+            total -= size
