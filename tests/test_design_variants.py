@@ -4,6 +4,7 @@ sweep flown end to end (det.sweep, reports.sweep)."""
 import importlib
 import json
 
+import jax
 import numpy as np
 import pandas as pd
 import pytest
@@ -199,3 +200,24 @@ def test_a_split_battery_adds_its_pack_overheads_and_keeps_the_energy():
         design.variant(base, {"battery_packs": 9})
     with pytest.raises(design.DesignError, match="has no battery packs"):
         design.variant(registry.spec("quad_turboshaft"), {"battery_packs": 2})
+
+
+def test_a_parameter_sample_starts_every_pack_at_its_state_of_charge():
+    from types import SimpleNamespace
+    from typing import NamedTuple
+
+    from sim_jax import battery as bt
+    from sim_jax.electric_powertrain import initial_electric_state
+    from vehicles.parameter_samples import _battery
+
+    class State(NamedTuple):
+        power: object
+
+    v = registry.spec("quad_electric[battery_packs=3.0]")
+    elec = build.electric_params(v)
+    s = State(jax.tree.map(np.asarray, initial_electric_state(elec, 4, 100.0, packs=3)))
+    out = _battery(v, SimpleNamespace(power=elec), s, {"battery_soc": 0.8, "battery_temp_k": 305.0})
+    pack = out.power.battery
+    np.testing.assert_allclose(pack.soc, [0.8] * 3, rtol=1e-7)
+    np.testing.assert_allclose(pack.temp, [305.0] * 3, rtol=1e-7)
+    assert float(out.power.v_bus) == pytest.approx(float(bt.open_circuit_voltage(elec.battery, 0.8)), rel=1e-6)
