@@ -36,19 +36,18 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_sim import time_program  # noqa: E402
 
 from det.engine import run_study  # noqa: E402
+from det.preflight import preflight  # noqa: E402
 from det.runner import CALL_CHUNKS, JaxSimulator  # noqa: E402
 from det.study import load_study, select_modes  # noqa: E402
 from det.tree import hazard_channels  # noqa: E402
 from det.wind import parse_wind  # noqa: E402
-from fault_catalog.catalog import load_catalog, load_default_catalog  # noqa: E402
 
 
 def bench(path: str, out: Path | None = None) -> dict:
     study = load_study(path)
-    f = study.faults
-    cat = load_catalog(f.fmeca, study.vehicle.name, f.fta or None) if f.fmeca else load_default_catalog(study.vehicle.name)
+    cat = preflight(study).catalog  # the catalog det run flies: a design variant's own slots
     t = time.perf_counter()
-    sim = JaxSimulator(study.vehicle.name, study.mission.name, study.run.slots, study.run.devices, dt=study.run.dt,
+    sim = JaxSimulator(study.vehicle.variant, study.mission.name, study.run.slots, study.run.devices, dt=study.run.dt,
                        wind=parse_wind(study.mission.wind),
                        hazard_channels=hazard_channels(select_modes(list(cat.modes), study.faults)))
     setup = time.perf_counter() - t
