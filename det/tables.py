@@ -230,16 +230,16 @@ def _exposure(done: _Done) -> pa.Table:
     planned = [(nd.branch_id, p) for nd, p in zip(done.nodes, done.plans) if p is not None]
     cuts = [(nd.branch_id, c) for nd, c in zip(done.nodes, done.truncated) if c is not None]
     cut = np.r_[np.zeros(len(planned), bool), np.ones(len(cuts), bool)]
-    planned += cuts
-    n = np.array([len(p.windows) for _, p in planned], dtype=np.int64)
+    spans = planned + cuts  # every branch with windows: its plan, or its depth-limit cut
+    n = np.array([len(p.windows) for _, p in spans], dtype=np.int64)
     first = np.repeat(np.cumsum(n) - n, n)
-    windows = [w for _, p in planned for w in p.windows]
+    windows = [w for _, p in spans for w in p.windows]
     mult = [np.zeros((k, 0)) if p.hazard is None else np.asarray(p.hazard, np.float64)
-            for k, (_, p) in zip(n, planned)]
+            for k, (_, p) in zip(n, spans)]
     per_row = np.repeat([m.shape[1] for m in mult], n)
     values = pa.array(np.concatenate([m.ravel() for m in mult] + [np.zeros(0)]), pa.float64())
     cols = [
-        pa.array(np.repeat([b for b, _ in planned], n).astype(np.int64)),
+        pa.array(np.repeat([b for b, _ in spans], n).astype(np.int64)),
         pa.array((np.arange(n.sum()) - first).astype(np.int32)),
         pa.array([w.phase for w in windows], pa.string()),
         pa.array([w.a for w in windows], pa.float64()),

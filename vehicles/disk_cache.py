@@ -87,11 +87,9 @@ def cached(kind: str, spec, compute: Callable[[], T]) -> T:
     return value
 
 
-def prune(folder: Path, keep: Path, max_bytes: int | None = None) -> None:
+def prune(folder: Path, keep: Path) -> None:
     """Remove the least recently used ``*.pkl`` of ``folder`` until the rest fit in
-    ``max_bytes`` (default :data:`MAX_BYTES`), never ``keep``; a file another process removed
-    first is skipped."""
-    limit = MAX_BYTES if max_bytes is None else max_bytes
+    :data:`MAX_BYTES`, never ``keep``; a file another process removed first is skipped."""
     files = []
     for p in folder.glob("*.pkl"):
         try:
@@ -101,7 +99,7 @@ def prune(folder: Path, keep: Path, max_bytes: int | None = None) -> None:
         files.append((st.st_mtime, st.st_size, p))
     total = sum(size for _, size, _ in files)
     for _, size, p in sorted(files, key=lambda f: f[0]):
-        if total <= limit:
+        if total <= MAX_BYTES:
             break
         if p != keep:
             p.unlink(missing_ok=True)
