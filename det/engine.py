@@ -46,6 +46,7 @@ import numpy as np
 from det import best_first, hdet, refine, results, tables
 from det.classify import classify
 from det.outcomes import Outcome
+from det.pool_size import least_batch
 from det.preflight import check_depth, check_phases, selected
 from det.progress import Progress, make_progress
 from det.schema import METRICS
@@ -551,7 +552,7 @@ def _resolve(
         if why:
             break
         n_max = min(run.batch_size, b.max_branches - done.n_flown)
-        nodes, leaves = queue.take(b.resolve_to - others, min(run.slots, n_max), n_max)
+        nodes, leaves = queue.take(b.resolve_to - others, min(least_batch(run.slots, run.devices), n_max), n_max)
         rnd += 1
         prog.add_total(len(nodes))
         flown = _fly_group(ctx, store, f"q{rnd:05d}", nodes, leaves, done, prog, "best-first")
@@ -610,8 +611,9 @@ def _gather(done: _Done, refs: list[tuple[int, int]]) -> list[np.ndarray]:
 
 def _resume_key(study: Study) -> str:
     """What must not change between an interrupted run and its resume: the study, except
-    where the results go and how many devices fly the batches."""
-    run = dataclasses.replace(study.run, devices=1, out_dir=None)
+    where the results go, how many devices fly the batches and in how many slots (a branch's
+    bits are the same in any pool: det.runner.LANES)."""
+    run = dataclasses.replace(study.run, devices=1, out_dir=None, slots="auto")
     branching = dataclasses.replace(study.branching, resolve_budget_s=None)  # a resume may extend it
     fixed = dataclasses.replace(study, run=run, branching=branching,
                                 uncertainty=dataclasses.replace(study.uncertainty, rate_samples=0))

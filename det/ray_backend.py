@@ -124,11 +124,12 @@ class SimActor:
 class RaySimulator:
     """det.simulator.Simulator flying each call's rows on a pool of Ray actors."""
 
-    def __init__(self, factory: Callable[[int], Simulator], slots: int = 1024,
+    def __init__(self, factory: Callable[[int | str], Simulator], slots: int | str = 1024,
                  actors: int | None = None, address: str | None = None,
                  cache_dir: str | None = None):
         """factory(slots): builds one actor's simulator (picklable). slots: pool slots of the
-        whole cluster, shared out between the actors. actors: how many (default: one per CPU
+        whole cluster, shared out between the actors, or "auto": each actor sizes each call's
+        pool from its share of the rows (det.pool_size). actors: how many (default: one per CPU
         of the cluster). address: of a running cluster ("auto": the one this node joined;
         None: a local one started here, unless Ray is already initialised in this process).
         cache_dir: JAX's persistent compilation cache for the actors (default: the driver's)."""
@@ -145,7 +146,7 @@ class RaySimulator:
         self._queue = Queue(actor_options={"num_cpus": 0})
         remote = ray.remote(num_cpus=1, max_restarts=MAX_RETRIES, max_task_retries=MAX_RETRIES)
         cls = remote(SimActor)
-        per_actor = -(-slots // n)
+        per_actor = slots if slots == "auto" else -(-slots // n)
         self.actors = [cls.remote(factory, per_actor, self._queue, cache_dir) for _ in range(n)]
         every = ray.get([a.facts.remote() for a in self.actors])
         facts = every[0]

@@ -15,6 +15,7 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
+from det import pool_size
 from det.parameters import ParameterError
 from det.simulator import Phase, RunResult
 from det.timeseries import frame
@@ -56,10 +57,12 @@ AXIS = "b"  # the device mesh's axis: a batch's rows are split along it
 class JaxSimulator:
     """A vehicle on a mission, ready to fly batches of branches."""
 
-    def __init__(self, vehicle: str, mission: str, batch_size: int = 1024, devices: int = 1,
+    def __init__(self, vehicle: str, mission: str, batch_size: int | str = 1024, devices: int = 1,
                  dt: float = 0.05, wind: atmosphere.WindParams | None = None, horizon_margin_s: float = 600.0,
                  hazard_channels: tuple = ()):
-        """hazard_channels: (Component, slot, fault_catalog.hazard.Hazard) the carry integrates."""
+        """batch_size: the pool's slots (rounded up to LANES a device), or "auto": each call's
+        own (pool_slots). hazard_channels: (Component, slot, fault_catalog.hazard.Hazard) the
+        carry integrates."""
         self.spec = registry.spec(vehicle)
         self.mission = mission
         self.cfg = build.config(self.spec, dt, wind)
@@ -71,9 +74,10 @@ class JaxSimulator:
         self._row_leaves, self._rows = (), []  # params leaves set per sample, (N, ...) each
         self.dt_s = dt
         self.devices = max(1, min(devices, len(jax.devices())))
-        self.batch_size = -(-batch_size // (LANES * self.devices)) * LANES * self.devices  # pool slots (LANES)
+        self.set_slots(batch_size)
         # pool calls so far: slot-steps computed, branch-steps of live branches among them, seconds
         self.pool_stats = {"calls": 0, "slot_steps": 0.0, "live_steps": 0.0, "seconds": 0.0}
+        self.pool_sizes_used: set[int] = set()  # slot counts of the pools flown so far
         self.horizon_s = 4.0 * 3600.0  # until the nominal flight tells the mission's length
         # the nominal flight, flown once: its DataFrame, end state and state at every chunk start
         # (run() answers the fault-free root from it, saves included)
@@ -178,9 +182,23 @@ class JaxSimulator:
             cand &= np.all((a == b).reshape(len(a), -1), axis=1)
         return cand
 
-    def _tiers(self) -> list[int]:
-        """Slot counts of the pools a batch flies through, largest first (POOL_SHRINK, MIN_POOL)."""
-        tiers = [self.batch_size]
+    def set_slots(self, slots: int | str) -> None:
+        """The pool's slots from now on: a count (rounded up to LANES a device) or "auto"."""
+        self.auto_slots = slots == "auto"
+        largest = pool_size.auto_sizes(self.devices)[-1] if self.auto_slots else int(slots)
+        self.batch_size = -(-largest // (LANES * self.devices)) * LANES * self.devices  # pool slots (LANES)
+
+    def pool_sizes(self) -> list[int]:
+        """Every slot count a pool of this simulator may fly (its programs)."""
+        return pool_size.auto_sizes(self.devices) if self.auto_slots else self._tiers(self.batch_size)
+
+    def pool_slots(self, rows: int) -> int:
+        """The slots a call of ``rows`` pooled rows flies: the set count, or "auto"'s (det.pool_size)."""
+        return pool_size.auto_slots(rows, self.devices) if self.auto_slots else self.batch_size
+
+    def _tiers(self, slots: int) -> list[int]:
+        """Slot counts of the pools a call flies through, from ``slots`` down (POOL_SHRINK, MIN_POOL)."""
+        tiers = [slots]
         while tiers[-1] // POOL_SHRINK >= MIN_POOL and (tiers[-1] // POOL_SHRINK) % (LANES * self.devices) == 0:
             tiers.append(tiers[-1] // POOL_SHRINK)
         return tiers
@@ -198,7 +216,8 @@ class JaxSimulator:
         pk = self._packings()
         rows = {"s": packing.pack(pk[0], s), "f": packing.pack(pk[1], faults), "t": save_t, "sv": saved,
                 "p": ptr, "r": [np.array(r) for r in sampled]}
-        pending, tiers = list(live), self._tiers()
+        pending = list(live)
+        tiers = self._tiers(self.pool_slots(len(pending)))
         slots = min([q for q in tiers if q >= len(pending)], default=tiers[0])
         while pending:
             drain = max([q for q in tiers if q < slots], default=0)
@@ -263,6 +282,7 @@ class JaxSimulator:
 
         refill(np.arange(slots))
         fn = self._program(slots, rows=bool(rows["r"]))
+        self.pool_sizes_used.add(slots)
         while (owner >= 0).any():
             # return to refill once 1/REFILL_FRACTION of the slots has ended, or, with nothing
             # left to refill, as soon as the rest fit the smaller pool

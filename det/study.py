@@ -91,7 +91,8 @@ class RunSpec:
     devices: int = 1  # devices the runner spreads a batch over
     record_worst: int = 3  # trajectories kept of the N worst branches per class
     dt: float = 0.05  # vehicle integration step [s]
-    slots: int = 256  # branches flown at once by the compiled program (a call's rows queue for them; bench/README.md)
+    slots: int | str = "auto"  # branches flown at once by the compiled program (a call's rows queue for
+    #   them), or "auto": each call's own (det.pool_size; bench/README.md)
     max_branch_steps: int = 10_000_000_000  # planned work above which the study is refused (det.workload)
 
 
@@ -140,6 +141,16 @@ def _int(lo: int, hi: int | None = None) -> Callable[[Any], int]:
         return v
 
     return conv
+
+
+def _slots(v) -> int | str:
+    """``[run] slots``: "auto" or a count of at least 8."""
+    if v == "auto":
+        return v
+    try:
+        return _int(8, 1 << 16)(v)
+    except ValueError as e:
+        raise ValueError(f'{e} (or "auto")') from None
 
 
 def _float(
@@ -287,7 +298,7 @@ _KEYS: dict[str, dict[str, tuple[str, Any]]] = {
         "devices": ("devices", check_devices),
         "record_worst": ("record_worst", _int(0, 1000)),
         "dt": ("dt", _step),
-        "slots": ("slots", _int(8, 1 << 16)),
+        "slots": ("slots", _slots),
         "max_branch_steps": ("max_branch_steps", _int(1)),
     },
     "uncertainty": {

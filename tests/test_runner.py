@@ -110,7 +110,7 @@ def test_a_pool_drains_into_a_smaller_one_with_the_same_flights(hover_sim, monke
     final, saved = _pooled(hover_sim, *args)
     monkeypatch.setattr(runner, "MIN_POOL", 16)
     monkeypatch.setattr(runner, "POOL_SHRINK", 2)
-    assert hover_sim._tiers() == [32, 16]
+    assert hover_sim._tiers(32) == [32, 16]
     calls = []
     fly = hover_sim._fly_pool
     monkeypatch.setattr(hover_sim, "_fly_pool", lambda rows, pending, slots, drain, on_progress=None:
@@ -120,6 +120,31 @@ def test_a_pool_drains_into_a_smaller_one_with_the_same_flights(hover_sim, monke
     for a, b in zip(jax.tree.leaves((final, saved)), jax.tree.leaves((drained, saved_d))):
         np.testing.assert_array_equal(a, b)
     assert np.asarray(final.t).min() < 40.0 < np.asarray(final.t).max()  # some crashed, some flew on
+
+
+def test_auto_slots_fly_each_call_in_the_pool_its_rows_fill(hover_sim, monkeypatch):
+    """slots = "auto" (det.pool_size): a call of 12 rows flies the smaller pool, one of 36 the
+    larger one its rows fill, each with the bits of that pool set by hand."""
+    from det import pool_size
+
+    monkeypatch.setattr(pool_size, "AUTO_SLOTS", (16, 32))
+    monkeypatch.setattr(pool_size, "AUTO_ROWS_PER_SLOT", 1)
+    specs = [["rshaft1.shaft_break@3"], [], ["motor1.no_torque@5"], ["motor3.low_torque@2*0.6"]] * 9
+    calls = []
+    fly = hover_sim._fly_pool
+    monkeypatch.setattr(hover_sim, "_fly_pool", lambda rows, pending, slots, drain, on_progress=None:
+                        calls.append(slots) or fly(rows, pending, slots, drain, on_progress))
+    flown = {}
+    try:
+        for slots in (16, 32, "auto"):
+            hover_sim.set_slots(slots)
+            flown[slots] = [_pooled(hover_sim, *_rows(hover_sim, specs[:n])) for n in (12, 36)]
+        assert calls[-2:] == [16, 32] and hover_sim.pool_sizes() == [16, 32]
+    finally:
+        hover_sim.set_slots(16)  # the session's simulator, as the other tests expect it
+    for got, want in zip(flown["auto"], (flown[16][0], flown[32][1])):
+        for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want)):
+            np.testing.assert_array_equal(a, b)
 
 
 def test_a_row_gives_the_same_bits_in_every_slot(hover_sim):

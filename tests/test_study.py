@@ -43,7 +43,7 @@ def test_flagship_study_loads():
         s.run.slots,
         s.run.devices,
         s.run.dt,
-    ) == ("quad_electric", "ndarc", 2, 8192, 256, 2, 0.1)
+    ) == ("quad_electric", "ndarc", 2, 8192, "auto", 2, 0.1)
 
 
 def test_paths_resolve_against_the_study_file(tmp_path):
@@ -107,6 +107,8 @@ MALFORMED = [  # (text, key, line, words in the message)
     ),
     (HEAD.replace('[mission]\nname = "ndarc"\n', ""), "mission", None, "missing required section"),
     (HEAD + "[run]\nbatch_size = true\n", "run.batch_size", 8, "expected an integer"),
+    (HEAD + '[run]\nslots = "lots"\n', "run.slots", 8, 'expected an integer, got \'lots\' (or "auto")'),
+    (HEAD + "[run]\nslots = 4\n", "run.slots", 8, "4 is out of range [8, 65536]"),
 ]
 
 
@@ -145,3 +147,16 @@ def test_every_key_is_documented():
         assert f"## `[{section}]`" in doc
         for key in keys:
             assert f"| `{key}` |" in doc, f"{section}.{key}"
+
+
+def test_slots_are_auto_unless_set(tmp_path):
+    """``[run] slots`` defaults to "auto" (det.pool_size), takes a count, and round-trips."""
+    p = tmp_path / "s.toml"
+    p.write_text(HEAD)
+    assert load_study(p).run.slots == "auto"
+    for value, parsed in (('"auto"', "auto"), ("768", 768)):
+        p.write_text(HEAD + f"[run]\nslots = {value}\n")
+        s = load_study(p)
+        assert s.run.slots == parsed
+        p.write_text(dump_study(s))
+        assert load_study(p).run.slots == parsed

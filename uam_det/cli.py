@@ -190,7 +190,7 @@ def _simulator(args, study, cat, wind):
     return RaySimulator(partial(_one_device, make), study.run.slots, args.actors, args.address)
 
 
-def _one_device(make, slots: int):
+def _one_device(make, slots: int | str):
     """One Ray actor's simulator: ``slots`` pool slots on one device."""
     return make(slots, 1)
 
