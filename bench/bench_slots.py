@@ -27,13 +27,12 @@ import jax  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_sim import time_program  # noqa: E402
+from bench_study import study_simulator  # noqa: E402
 
 from det.engine import run_study  # noqa: E402
 from det.preflight import preflight  # noqa: E402
-from det.runner import CALL_CHUNKS, JaxSimulator  # noqa: E402
-from det.study import load_study, select_modes  # noqa: E402
-from det.tree import hazard_channels  # noqa: E402
-from det.wind import parse_wind  # noqa: E402
+from det.runner import CALL_CHUNKS  # noqa: E402
+from det.study import load_study  # noqa: E402
 
 
 def _slots(text: str) -> int | str:
@@ -49,9 +48,7 @@ def main() -> None:
     values = [_slots(v) for v in args.slots.split(",")]
     study = load_study(args.study)
     cat = preflight(study).catalog
-    sim = JaxSimulator(study.vehicle.variant, study.mission.name, "auto", study.run.devices, dt=study.run.dt,
-                       wind=parse_wind(study.mission.wind),
-                       hazard_channels=hazard_channels(select_modes(list(cat.modes), study.faults)))
+    sim = study_simulator(study, cat, "auto")
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__}, "
           f"{sim.devices} devices; {args.study}")
     best: dict = {}

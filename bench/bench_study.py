@@ -4,7 +4,8 @@ Run: ``python bench/bench_study.py [STUDY.toml ...]`` (default ``studies/quad_el
 minutes per study on 2 cores). For each study it prints:
   set-up        trim, controller design and the nominal flight (JaxSimulator), compile included
   kernel        branch-steps/s of the study's own compiled pool program (its slots, devices, dt,
-                call length and save window), every slot busy, after compilation
+                call length and save window; with slots = "auto" the largest pool it flew), every
+                slot busy, after compilation
                 (bench_sim.time_program); the study then finds that program compiled, as a
                 second `det run` finds it in the persistent cache
   study         the engine's wall time and its rate, branch_steps / wall_time_s (manifest.json)
@@ -43,19 +44,27 @@ from det.tree import hazard_channels  # noqa: E402
 from det.wind import parse_wind  # noqa: E402
 
 
+def study_simulator(study, catalog, slots: int | str) -> JaxSimulator:
+    """The simulator det run builds for ``study`` (its variant, mission, devices, dt, wind and
+    the hazard channels of its selected modes of ``catalog``), with ``slots`` pool slots."""
+    return JaxSimulator(study.vehicle.variant, study.mission.name, slots, study.run.devices, dt=study.run.dt,
+                        wind=parse_wind(study.mission.wind),
+                        hazard_channels=hazard_channels(select_modes(list(catalog.modes), study.faults)))
+
+
 def bench(path: str, out: Path | None = None) -> dict:
     study = load_study(path)
     cat = preflight(study).catalog  # the catalog det run flies: a design variant's own slots
     t = time.perf_counter()
-    sim = JaxSimulator(study.vehicle.variant, study.mission.name, study.run.slots, study.run.devices, dt=study.run.dt,
-                       wind=parse_wind(study.mission.wind),
-                       hazard_channels=hazard_channels(select_modes(list(cat.modes), study.faults)))
+    sim = study_simulator(study, cat, study.run.slots)
     setup = time.perf_counter() - t
-    compile_s, kernel = time_program(sim, sim.batch_size, CALL_CHUNKS)  # the pool's program (its slots: runner.LANES)
+    # every pool the study may fly ("auto" chooses per call), compiled and timed before it flies
+    kernels = {b: time_program(sim, b, CALL_CHUNKS) for b in sim.pool_sizes()}
     with tempfile.TemporaryDirectory() as tmp:
         folder = out / study.study.name if out else Path(tmp) / "run"
         run_study(study, sim, list(cat.modes), folder)  # progress lines on stderr
         manifest = json.loads((folder / "manifest.json").read_text())
+    compile_s, kernel = kernels[max(sim.pool_sizes_used, default=max(kernels))]  # the largest pool it flew
     rate = manifest["branch_steps"] / manifest["wall_time_s"]
     pool = sim.pool_stats
     return {"study": study.study.name, "branches": manifest["n_branches"], "setup_s": setup,
