@@ -112,3 +112,33 @@ def test_an_edited_model_file_changes_the_digest(tmp_path):
     (root / "sub" / "b.py").write_text("Y = 3\n")
     assert disk_cache.source_digest((root,)) != before
     assert len(disk_cache.code_digest()) == 64
+
+
+def _design_slowly(folder: str, log: str) -> None:
+    """One process's request of a design that takes 3 s, logging each time it is computed."""
+    import os
+    import time
+
+    os.environ["UAM_DET_CACHE"] = folder
+
+    def compute():
+        with open(log, "a") as f:
+            f.write("computed\n")
+        time.sleep(3.0)
+        return "design"
+
+    assert disk_cache.cached("test", SPEC, compute) == "design"
+
+
+def test_two_processes_asking_at_once_design_once(tmp_path):
+    import multiprocessing
+
+    log = tmp_path / "log"
+    ctx = multiprocessing.get_context("spawn")
+    procs = [ctx.Process(target=_design_slowly, args=(str(tmp_path), str(log))) for _ in range(2)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(60)
+    assert [p.exitcode for p in procs] == [0, 0]
+    assert log.read_text().count("computed") == 1

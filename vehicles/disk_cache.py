@@ -21,7 +21,8 @@ import hashlib
 import os
 import pickle
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from functools import lru_cache
 from pathlib import Path
 from typing import TypeVar
@@ -35,6 +36,7 @@ import vehicles
 
 T = TypeVar("T")
 MAX_BYTES = 1 << 30  # designs kept on disk, at most [bytes]: ~100 octocopter variants
+_HELD: set[Path] = set()  # the locks this process holds (_turn)
 
 
 def cache_dir() -> Path:
@@ -61,9 +63,42 @@ def source_digest(roots: tuple[Path, ...]) -> str:
 
 def cached(kind: str, spec, compute: Callable[[], T]) -> T:
     """``compute()`` for the vehicle ``spec`` (a frozen dataclass: its repr names every number),
-    from the disk where an earlier run of the same code kept it."""
+    from the disk where an earlier run of the same code kept it. Processes that ask for the same
+    vehicle's ``kind`` at once (two test workers, two studies) take turns: the second reads what
+    the first designed instead of designing it too."""
     key = hashlib.sha256(f"{kind}\n{spec!r}\n{code_digest()}".encode()).hexdigest()[:24]
     path = cache_dir() / "designs" / f"{spec.name}-{kind}-{key}.pkl"
+    with _turn(path.parent / f"{spec.name}-{kind}.lock"):
+        return _read_or_compute(path, compute)
+
+
+@contextmanager
+def _turn(lock: Path) -> Iterator[None]:
+    """Hold an exclusive advisory lock on the file ``lock`` (POSIX flock); where the folder
+    cannot be written or flock does not exist, go on without one (a design done twice). A
+    process already holding it goes on (a design computed inside another of the same kind)."""
+    try:
+        import fcntl
+
+        lock.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+    except (ImportError, OSError):
+        yield
+        return
+    if lock in _HELD:
+        os.close(fd)
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        _HELD.add(lock)
+        yield
+    finally:
+        _HELD.discard(lock)
+        os.close(fd)  # closing releases the lock
+
+
+def _read_or_compute(path: Path, compute: Callable[[], T]) -> T:
     try:
         with path.open("rb") as f:
             value = pickle.load(f)
