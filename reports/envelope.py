@@ -8,7 +8,7 @@ import numpy as np
 from reports.figures import Figure, Skipped, labelled, new_figure, to_data_uri
 
 COLUMNS = 3  # small multiples per row
-MARK = {"command": "s", "torque": "^", "moment": "D", "stability": "x", "trim": "v", "no strategy": "."}
+MARK = {"command": "s", "torque": "^", "attitude": "o", "moment": "D", "stability": "x", "trim": "v", "no strategy": "."}
 
 
 def envelope_figure(manifest: dict) -> Figure | Skipped:

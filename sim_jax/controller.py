@@ -1,5 +1,5 @@
 """LQI flight controller (paper section III.B.2, Fig. 5), gain-scheduled on the commanded forward
-speed, with one gain set per rotor-out configuration.
+speed and climb rate, with one gain set per rotor-out configuration.
 
 Controls: the quadrotors keep the helicopter-style controls of SIMPLI-FLYD (collective,
 longitudinal, lateral, pedal) mapped to rotor collectives by a mixer; the hexa- and octocopters
@@ -35,9 +35,10 @@ INTEGRATOR_AXES = (al.PITCH, al.HEAVE, al.ROLL, al.YAW)  # the axis each tracked
 
 class ControlParams(NamedTuple):
     speeds: jnp.ndarray  # (n_sched,) forward speeds of the schedule [m/s]
-    u_trim: jnp.ndarray  # (n_cfg, n_sched, n_u) trim controls [rad or -]
-    x_trim: jnp.ndarray  # (n_cfg, n_sched, n_x) trim of the regulated state vector (regulated_state + extra)
-    gain: jnp.ndarray  # (n_cfg, n_sched, n_u, n_x + 4) LQI gain [control per state unit]
+    climbs: jnp.ndarray  # (n_climb,) climb rates of the schedule [m/s] (negative: descent)
+    u_trim: jnp.ndarray  # (n_cfg, n_sched, n_climb, n_u) trim controls [rad or -]
+    x_trim: jnp.ndarray  # (n_cfg, n_sched, n_climb, n_x) trim of the regulated state vector (regulated_state + extra)
+    gain: jnp.ndarray  # (n_cfg, n_sched, n_climb, n_u, n_x + 4) LQI gain [control per state unit]
     mixer: jnp.ndarray  # (n_rotors, n_u) rotor command per control [-]
     cmd_min: jnp.ndarray  # () lowest rotor command: collective [rad] or speed over nominal [-]
     cmd_max: jnp.ndarray  # () highest rotor command
@@ -68,7 +69,7 @@ def configuration(cp: ControlParams, lost) -> jnp.ndarray:
     return jnp.where(jnp.any(lost), 1 + jnp.argmax(lost), 0).astype(jnp.int32)
 
 
-def _hat_weights(speeds, v):
+def hat_weights(speeds, v):
     """(n_sched,) linear-interpolation weights of v over the schedule (v clipped to its range)."""
     v = jnp.clip(v, speeds[0], speeds[-1])
     left = jnp.concatenate([speeds[:1] - 1.0, speeds[:-1]])
@@ -82,6 +83,15 @@ def _blend(w, rows):
     """w[0] rows[0] + w[1] rows[1] (one row: w[0] rows[0]), written out: a two-term weighted sum
     as a reduction is slower on the CPU than the add."""
     return w[0] * rows[0] if w.shape[0] == 1 else w[0] * rows[0] + w[1] * rows[1]
+
+
+def _around(grid, v):
+    """(indices (2,) or (1,), weights) of the one or two grid points whose hats cover v."""
+    w = hat_weights(grid, v)
+    n = grid.shape[0]
+    i = jnp.clip(jnp.searchsorted(grid, v, side="right", method="compare_all") - 1, 0, max(n - 2, 0))
+    pair = jnp.stack([i, jnp.minimum(i + 1, n - 1)]) if n > 1 else jnp.zeros(1, jnp.int32)
+    return pair, w[pair]
 
 
 U, V, PHI, THETA, PSI, Y = 0, 1, 6, 7, 8, 9  # indices in regulated_state
@@ -121,16 +131,16 @@ def control_law(cp: ControlParams, integ, m: Mech, extra, ref_vx, ref_climb, dt,
     controls (n_u,))."""
     x = jnp.concatenate([regulated_state(m), extra])
     y = tracked_outputs(m)
-    # schedule on the reference speed: the trim of the commanded flight condition is the
-    # operating point, so the proportional path drives the vehicle towards it. Only the two
-    # schedule points around the speed have weight, so only they are blended (the same sum as
-    # over all points up to rounding: the compiler may fuse the two-term sum into an FMA)
-    w = _hat_weights(cp.speeds, ref_vx)
-    n_s = cp.speeds.shape[0]
-    i = jnp.clip(jnp.searchsorted(cp.speeds, ref_vx, side="right", method="compare_all") - 1, 0, max(n_s - 2, 0))
-    pair = jnp.stack([i, jnp.minimum(i + 1, n_s - 1)]) if n_s > 1 else jnp.zeros(1, jnp.int32)
-    w2 = w[pair]
-    k, x_trim, u_trim = (_blend(w2, table[config, pair]) for table in (cp.gain, cp.x_trim, cp.u_trim))
+    # schedule on the reference speed and climb rate: the trim of the commanded flight
+    # condition is the operating point, so the proportional path drives the vehicle towards it
+    # (scheduled on the measured climb rate, the trims' slope with it is a feedback the design
+    # does not see). Only the two schedule points around each have weight, so only they are
+    # blended (the same sum as over all points up to rounding: the compiler may fuse the
+    # two-term sum into an FMA); the allocator's tables are level flight's
+    pair, w2 = _around(cp.speeds, ref_vx)
+    c_pair, wc = _around(cp.climbs, ref_climb)
+    k, x_trim, u_trim = (_blend(w2, jnp.stack([_blend(wc, table[config, j][c_pair]) for j in pair]))
+                         for table in (cp.gain, cp.x_trim, cp.u_trim))
     ap = cp.allocation
     effect, inverse, c0, torque, slope, limit = (_blend(w2, table[config, pair]) for table in (
         ap.effect, ap.inverse, ap.command, ap.torque, ap.torque_slope, ap.torque_limit))

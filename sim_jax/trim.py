@@ -5,11 +5,11 @@ flight at a forward speed. Unknowns z = [controls (n_u), roll, pitch, rotor flap
 residuals: body accelerations, angular accelerations and flapping rates. Each Newton step is the
 minimum-norm least-squares step (SVD, damped to MAX_STEP), so the same solver trims a quadrotor
 (square system) and a hexa- or octocopter with per-rotor controls (more controls than
-equations). With redundant per-rotor controls the trim is then re-solved by bounded least
-squares (_bounded_trim) with every running rotor's command kept inside its range and pulled
-weakly to mid-range: the load is allocated for margin, as a control allocator would, not just
-near the starting guess; a configuration that only trims with a command out of range is
-found out by its residual. A
+equations). With redundant per-rotor controls the trim is then moved along the trim manifold
+to the allocation that keeps every running rotor's command nearest mid-range (_allocate: a
+smooth cost whose 8th-power term keeps commands off the range's ends), as a control allocator
+would, not just the trim nearest the starting guess; a configuration that only trims with a
+command out of range is found out by its commands (vehicles.configurations). A
 :class:`TrimSetup` fixes some controls (a failed or switched-off rotor) and may drop the yaw
 equation (a vehicle that has given up yaw control).
 
@@ -29,7 +29,6 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from scipy.optimize import least_squares
 
 from sim_jax.airframe import RigidBody, body_to_ned
 from sim_jax.controller import regulated_state, tracked_outputs
@@ -38,11 +37,14 @@ from sim_jax.transmission import DrivetrainConfig, groups
 
 YAW_RESIDUAL = 5  # index of the yaw acceleration in the residual vector
 MAX_STEP = 1.0  # largest change of any unknown in one Newton step [rad or -]
-ALLOCATION_MARGIN = 0.03  # rotor command kept this far inside its range by the trim [rad or -]
-ALLOCATION_PULL = 3e-2  # weight of the commands' pull to mid-range against the residual [1/s^2]
-POLISH_ITERATIONS = 8  # plain Newton steps after the bounded allocation
+EDGE_WEIGHT = 4.0  # weight of the allocation's q^8 term: it matches the q^2 term's slope at |q| = 0.79 [-]
+ALLOCATION_ITERATIONS = 60  # most Newton-KKT steps of the redundant rotors' allocation
+ALLOCATION_STEP = 0.05  # largest change of a rotor command in one of them [rad or -]
+KKT_TOLERANCE = 1e-9  # the allocation stops once its step and trim residual are below this [rad or -]
+POLISH_ITERATIONS = 4  # plain Newton steps after the allocation
+RESTORE_ITERATIONS = 1  # minimum-norm Newton steps back onto the trim after each
 TRIM_TOLERANCE = 1e-6  # accepted force and moment residual of a trim [-]
-YAW_PULL = 1.0  # weight of the yaw acceleration [rad/s^2] left by a trim that gave up yaw, against the residual
+YAW_PULL = 10.0  # weight of the yaw acceleration left by a trim that gave up yaw [s^2/rad], against the commands' offsets
 
 
 class RpmLoop(NamedTuple):
@@ -129,9 +131,11 @@ def _inputs(cfg: DrivetrainConfig, p: PlantParams, st: TrimSetup, u, rho, drive_
 
 
 def trim_level(cfg: DrivetrainConfig, p: PlantParams, setup: TrimSetup, rho: float, speed: float,
-               guess: np.ndarray | None = None, iterations: int = 25, climb: float = 0.0) -> TrimPoint:
+               guess: np.ndarray | None = None, iterations: int = 25, climb: float = 0.0,
+               tolerance: float = KKT_TOLERANCE) -> TrimPoint:
     """Trim for steady straight flight at `speed` [m/s] north and `climb` [m/s] up (0: level),
-    heading north, no wind."""
+    heading north, no wind; redundant rotors allocated until the allocation's step is below
+    `tolerance` [rad or -] (a looser one only follows the allocation along a continuation)."""
     with jax.enable_x64(True):
         p64, st = _f64(p), _f64(setup)
         n_r, n_u = len(cfg.rotor_nodes), np.shape(setup.mixer)[1]
@@ -144,9 +148,9 @@ def trim_level(cfg: DrivetrainConfig, p: PlantParams, setup: TrimSetup, rho: flo
         args = (p64, st, jnp.float64(rho), jnp.array([speed, climb], jnp.float64))
         z = _newton(cfg, iterations, z, *args)
         if n_u > 4 and setup.cmd_range is not None:  # redundant per-rotor controls: allocate for margin
-            z, at_bound = _bounded_trim(cfg, z, *args)
-            held = st._replace(free=st.free * ~at_bound, u_fixed=jnp.where(at_bound, z[:n_u], st.u_fixed))
-            z = _newton(cfg, POLISH_ITERATIONS, z, p64, held, *args[2:])  # the commands the bounds stopped stay there
+            yaw_free = float(np.asarray(setup.weight)[YAW_RESIDUAL]) == 0.0 and setup.rpm is not None
+            z, _ = _allocate(cfg, ALLOCATION_ITERATIONS, yaw_free, jnp.float64(tolerance), z, *args)
+            z = _newton(cfg, POLISH_ITERATIONS, z, *args)  # the trim's residual to rounding (its steps are minimum-norm)
         r, m, a, b, c, power, torque, x_trim, slope = _trim_report(cfg, z, *args)
         weight = float(p64.airframe.mass) * 9.80665
         f_res = float(jnp.linalg.norm(r[:3]) * p64.airframe.mass / weight)
@@ -195,10 +199,11 @@ def _jacobian(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, flight):
     return jac * jnp.concatenate([st.free, jnp.ones(z.shape[0] - n_u)])[None, :]
 
 
-@partial(jax.jit, static_argnums=(0, 1))
-def _newton(cfg: DrivetrainConfig, iterations: int, z, p, st: TrimSetup, rho, flight):
+@partial(jax.jit, static_argnums=0)
+def _newton(cfg: DrivetrainConfig, iterations, z, p, st: TrimSetup, rho, flight):
     """`iterations` minimum-norm Newton steps, each at most MAX_STEP long (damped far from the
-    solution), in one compiled loop (a call per step cost more than the step)."""
+    solution), in one compiled loop (a call per step cost more than the step; the count is
+    traced, so the trim and its polish share one program)."""
     def one(_, z):
         r = _residual(cfg, z, p, st, rho, flight)
         dz = jnp.linalg.lstsq(_jacobian(cfg, z, p, st, rho, flight), r)[0]
@@ -207,70 +212,60 @@ def _newton(cfg: DrivetrainConfig, iterations: int, z, p, st: TrimSetup, rho, fl
     return jax.lax.fori_loop(0, iterations, one, z)
 
 
-@partial(jax.jit, static_argnums=0)
-def _residual_and_jacobian(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, flight):
-    return _residual(cfg, z, p, st, rho, flight), _jacobian(cfg, z, p, st, rho, flight)
-
-
-def _bounded_trim(cfg: DrivetrainConfig, z, p, st: TrimSetup, rho, flight):
-    """The trim with every running rotor's command inside its range less ALLOCATION_MARGIN,
-    from z: bounded least squares (SciPy's trust-region reflective) on the residual, plus a
-    small pull of the commands towards the middle of the range so that redundant rotors share
-    the load. Returns (z, the free controls left at a bound); check the residual: the bounds
-    may leave no exact trim."""
+def _allocation_cost(z, st: TrimSetup):
+    """What the trim of redundant rotors minimises [-]: each driven rotor's command offset from
+    mid-range q (in half-ranges) as q^2/2 + EDGE_WEIGHT q^8/8, convex and smooth, so the load is
+    shared (the quadratic term: weighted least squares about mid-range, as Vahana's allocation)
+    and kept off the range's ends (the 8th power approaches the largest |q|: the smallest
+    margin). Where yaw is given up (variable RPM) _allocate adds (YAW_PULL x the yaw
+    acceleration)^2/2: the vehicle then turns as slowly as it can."""
     n_u = st.mixer.shape[1]
-    per_rotor = np.allclose(np.asarray(st.mixer), np.eye(n_u))
-    lo_c, hi_c = (float(v) for v in st.cmd_range)
-    mid = 0.5 * (lo_c + hi_c)
-    free = np.asarray(st.free) > 0
-    lo = np.full(z.shape[0], -np.inf)
-    hi = np.full(z.shape[0], np.inf)
-    wheel = np.asarray(_wheel(st)) > 0
-    if per_rotor:
-        lo[:n_u][free], hi[:n_u][free] = lo_c + ALLOCATION_MARGIN, hi_c - ALLOCATION_MARGIN
-        lo[:n_u][wheel] = 0.0  # a freewheeling rotor turns as it must
-    pull = ALLOCATION_PULL * (free & ~wheel)
-    # variable RPM with yaw given up: the freedom goes first to the smallest yaw acceleration
-    # left (the vehicle then turns as slowly as it can), the mid-range pull second (collective
-    # pitch keeps the mid-range pull alone: its commands would go to their bounds)
-    yaw_free = float(np.asarray(st.weight)[YAW_RESIDUAL]) == 0.0 and st.rpm is not None
+    lo, hi = st.cmd_range
+    q = (z[:n_u] - 0.5 * (lo + hi)) / (0.5 * (hi - lo))
+    pulled = st.free * (1.0 - _wheel(st))
+    return jnp.sum(pulled * (0.5 * q ** 2 + EDGE_WEIGHT * q ** 8 / 8.0))
+
+
+@partial(jax.jit, static_argnums=(0, 2))
+def _allocate(cfg: DrivetrainConfig, iterations, yaw_free: bool, tolerance, z, p, st: TrimSetup, rho, flight):
+    """The trim of redundant per-rotor controls that minimises _allocation_cost, from a trim z:
+    projected Newton steps, each the solution of the optimality (KKT) system with the cost's
+    curvature (Gauss-Newton for the yaw term; the trim equations' own curvature is left out: it
+    costs a Hessian of the plant, a minute of compiling per vehicle, for steps that converge
+    anyway, if linearly) and the trim equations linearised (least squares: dropped equations
+    leave zero rows), at most ALLOCATION_STEP long, then RESTORE_ITERATIONS minimum-norm Newton
+    steps back onto the trim. The step vanishes where the cost's gradient is normal to the trim
+    manifold: the allocation the cost defines nearest the start, unique where its curvature on
+    the manifold is positive and smooth along a continued family. Returns (z, its last step's
+    largest change [rad or -] plus the residual's norm), once that is below `tolerance` or after
+    `iterations` steps."""
+    n_u, n_z = st.mixer.shape[1], z.shape[0]
+    move = jnp.concatenate([st.free, jnp.ones(n_z - n_u)])
     every = st._replace(weight=jnp.ones_like(st.weight))
 
-    last: dict = {}
+    def restore(_, z):
+        dz = jnp.linalg.lstsq(_jacobian(cfg, z, p, st, rho, flight), _residual(cfg, z, p, st, rho, flight))[0]
+        return z - dz * jnp.minimum(1.0, MAX_STEP / jnp.max(jnp.abs(dz)))
 
-    def at(x):
-        """[(residual, jacobian)], and with yaw_free the same with every weight, at x: computed
-        once per point (SciPy asks for the jacobian where it evaluated last), copied out at once."""
-        if "x" not in last or not np.array_equal(last["x"], x):
-            xj = jnp.asarray(x)
-            both = [_residual_and_jacobian(cfg, xj, p, st, rho, flight)]
-            if yaw_free:
-                both.append(_residual_and_jacobian(cfg, xj, p, every, rho, flight))
-            last["x"], last["v"] = np.array(x), jax.device_get(both)
-        return last["v"]
+    def step(carry):
+        k, z, _ = carry
+        r, jac = _residual(cfg, z, p, st, rho, flight), _jacobian(cfg, z, p, st, rho, flight)
+        g = jax.grad(_allocation_cost)(z, st)
+        h = jax.hessian(_allocation_cost)(z, st)
+        if yaw_free:  # the yaw acceleration left, in the cost: its gradient and Gauss-Newton curvature
+            yaw_acc = _residual(cfg, z, p, every, rho, flight)[YAW_RESIDUAL]
+            row = _jacobian(cfg, z, p, every, rho, flight)[YAW_RESIDUAL]
+            g, h = g + YAW_PULL ** 2 * yaw_acc * row, h + YAW_PULL ** 2 * jnp.outer(row, row)
+        g, h = g * move, h * move[:, None] * move[None, :] + jnp.diag(1.0 - move)
+        n_r = jac.shape[0]
+        kkt = jnp.block([[h, jac.T], [jac, jnp.zeros((n_r, n_r))]])
+        dz = jnp.linalg.lstsq(kkt, -jnp.concatenate([g, r]))[0][:n_z]
+        size = jnp.max(jnp.abs(dz[:n_u]))
+        z = jax.lax.fori_loop(0, RESTORE_ITERATIONS, restore, z + dz * jnp.minimum(1.0, ALLOCATION_STEP / size))
+        return k + 1, z, size + jnp.linalg.norm(_residual(cfg, z, p, st, rho, flight))
 
-    def fun(x):
-        v = at(x)
-        extra = [pull * (x[:n_u] - mid)]
-        if yaw_free:
-            extra.append(YAW_PULL * v[1][0][YAW_RESIDUAL:YAW_RESIDUAL + 1])
-        return np.concatenate([v[0][0], *extra])
-
-    def jac(x):
-        v = at(x)
-        jp = np.zeros((n_u, x.shape[0]))
-        jp[np.arange(n_u), np.arange(n_u)] = pull
-        rows = [v[0][1], jp]
-        if yaw_free:
-            rows.append(YAW_PULL * v[1][1][YAW_RESIDUAL:YAW_RESIDUAL + 1])
-        return np.vstack(rows)
-
-    x0 = np.clip(np.asarray(z), lo + 1e-9, hi - 1e-9)
-    sol = least_squares(fun, x0, jac=jac, bounds=(lo, hi), method="trf", xtol=1e-14, ftol=1e-14, gtol=1e-14)
-    x = sol.x.copy()
-    x[:n_u] = np.where(free, x[:n_u], np.asarray(st.u_fixed))  # held controls stay held
-    at_bound = free & ((x[:n_u] <= lo[:n_u] + 1e-9) | (x[:n_u] >= hi[:n_u] - 1e-9))
-    return jnp.asarray(x), jnp.asarray(at_bound)
+    _, z, err = jax.lax.while_loop(lambda c: (c[0] < iterations) & (c[2] > tolerance), step, (0, z, jnp.inf))
+    return z, err
 
 
 @partial(jax.jit, static_argnums=0)

@@ -1,7 +1,7 @@
 """The degraded flight envelope (vehicles.envelope) and how the divert flies inside it
-(sim_jax.guidance): the variable-RPM octocopter with rotor 1 lost trims level at every speed,
-but its level-flight gains do not hold a descent at cruise speed (a pole at +2 1/s), so its
-divert slows before it descends."""
+(sim_jax.guidance): the variable-RPM octocopter with rotor 1 lost trims level at every speed;
+its level-flight gains do not hold a descent at cruise speed (a pole at +0.09 1/s), the climb
+axis's do."""
 
 from functools import partial
 
@@ -20,33 +20,35 @@ from vehicles import build, envelope, registry
 @pytest.fixture(scope="module")
 def octo():
     s = registry.spec("octo_vrpm")
-    ds = build.designs(s)
-    args = (build.drivetrain_config(s), build.plant_params(s), build._rho(s), build.command_range(s),
-            partial(build.rotor_torque_limit, s), s.omega_nominal, s.climb_rate, s.descent_rate)
-    return s, ds, {i: envelope.envelope(ds[i], ds[i].setups, *args) for i in (0, 1)}
+    return s, build.designs(s), build.envelopes(s)
 
 
 def test_the_intact_octocopter_flies_level_with_margin_at_every_speed(octo):
-    _, _, env = octo
-    assert env[0].level.all()
-    assert np.all(env[0].climb >= 0.25 * 4.572 - 1e-9) and np.all(env[0].descent >= 0.25 * 4.572 - 1e-9)
+    """...and climbs at the mission's rate at every one; it descends at half the mission's rate
+    up to cruise speed, but past it the descent pitches it beyond the 20 deg attitude margin."""
+    s, _, env = octo
+    e = env[0]
+    assert e.level.all() and np.all(e.climb >= s.climb_rate)
+    upto = e.speeds <= s.cruise_speed + 1e-9
+    assert np.all(e.descent[upto] >= 0.5 * s.descent_rate) and e.descent_limit[-1] == "attitude"
 
 
-def test_rotor_one_lost_cannot_descend_at_cruise_speed_on_its_level_gains(octo):
-    """The envelope's reason, checked on its own: the trim of a 2 m/s descent at cruise speed
-    converges with every command in range, but the scheduled (level) gains leave a right-half-
-    plane pole; at 30 m/s the mission's descent rate is inside the envelope."""
+def test_rotor_one_lost_descends_at_cruise_speed_on_its_climb_axis_gains(octo):
+    """Why the schedule has a climb axis: the trim of a 2 m/s descent at cruise speed converges
+    with every command in range, but the level-flight gains leave a right-half-plane pole
+    there; the gains the controller flies at that climb rate (the climb axis's, blended) hold
+    it, and the envelope lets the divert descend at cruise speed."""
     s, ds, env = octo
     d, e = ds[1], env[1]
     cruise = int(np.argmin(np.abs(e.speeds - s.cruise_speed)))
-    assert e.level.all()
-    assert e.descent[cruise] < 0.25 * s.descent_rate + 1e-9 and e.descent_limit[cruise] == "stability"
-    tp = trim_level(build.drivetrain_config(s), build.plant_params(s), d.setups[cruise]._replace(cmd_range=None),
+    assert e.level.all() and d.strategy == "rotor out"
+    tp = trim_level(build.drivetrain_config(s), build.plant_params(s), d.setups[cruise],
                     build._rho(s), e.speeds[cruise], guess_from(d.points[cruise]), climb=-2.0)
     assert tp.force_residual < 1e-6 and tp.moment_residual < 1e-6
-    assert np.max(closed_loop_poles(tp.a, tp.b, tp.c, d.gains[cruise]).real) > 0.5
-    slow = int(np.argmin(np.abs(e.speeds - 30.2)))
-    assert e.descent[slow] >= s.descent_rate
+    assert np.max(closed_loop_poles(tp.a, tp.b, tp.c, d.gains[cruise]).real) > 0.05
+    flown = envelope.flown_gain(d.climbs, d.climb_gains[cruise], -2.0)
+    assert np.max(closed_loop_poles(tp.a, tp.b, tp.c, flown).real) < envelope.STABLE  # its neutral modes (envelope.STABLE)
+    assert e.descent[cruise] >= 2.0
 
 
 def test_envelope_excess():

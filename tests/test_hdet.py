@@ -161,9 +161,10 @@ def test_a_heavier_sample_is_retrimmed_and_its_integrators_hold_the_trim(hover_s
     assert heavy.controls[0] > nominal.controls[0]  # more collective
     assert nominal.power == pytest.approx(build.trim_schedule(spec)[0].power, rel=1e-4)
     assert np.abs(_integrators(p, nominal)).max() < 0.02 * np.abs(_integrators(p, heavy)).max()
-    k = np.asarray(p.control.gain[0, 0], np.float64)
+    hover = (0, 0, int(np.argmin(np.abs(np.asarray(p.control.climbs)))))  # intact, hover, level
+    k = np.asarray(p.control.gain[hover], np.float64)
     n_x = heavy.x_trim.size
-    u = (np.asarray(p.control.u_trim[0, 0]) - k[:, :n_x] @ (heavy.x_trim - np.asarray(p.control.x_trim[0, 0]))
+    u = (np.asarray(p.control.u_trim[hover]) - k[:, :n_x] @ (heavy.x_trim - np.asarray(p.control.x_trim[hover]))
          - k[:, n_x:] @ _integrators(p, heavy))
     assert np.allclose(u, heavy.controls, atol=1e-5)
 

@@ -6,7 +6,7 @@ import pytest
 from sim_jax import atmosphere
 from sim_jax.faults import fault_set, parse_fault_spec
 from sim_jax.lqi import closed_loop_poles
-from vehicles.build import control_params, trim_schedule
+from vehicles.build import control_params, designs, trim_schedule
 from vehicles.quad_electric import SPEC
 
 FT_MIN = 0.3048 / 60.0
@@ -29,11 +29,17 @@ def test_hover_power_matches_momentum_theory_with_figure_of_merit():
 
 
 def test_closed_loop_poles_of_every_scheduled_point_are_stable():
+    """Every (speed, climb rate) cell of the intact schedule: its trim with its own gain, as
+    the controller tables hold them."""
     cp = control_params(SPEC)
-    for tp, k in zip(trim_schedule(SPEC), cp.gain[0]):  # configuration 0: the intact vehicle
-        poles = closed_loop_poles(tp.a, tp.b, tp.c, np.asarray(k, np.float64))
-        assert poles.real.max() < -1e-3, tp.speed
-        assert np.abs(poles).max() * 0.05 < 1.0  # slow enough for the 20 Hz discrete controller
+    d = designs(SPEC)[0]  # configuration 0: the intact vehicle
+    assert np.allclose(cp.climbs, d.climbs) and 0.0 in d.climbs and min(d.climbs) < 0.0 < max(d.climbs)
+    for j, (row, gains) in enumerate(zip(d.climb_points, d.climb_gains)):
+        for c, (tp, k) in enumerate(zip(row, gains)):
+            assert np.array_equal(cp.gain[0, j, c], k) and tp.climb == pytest.approx(d.climbs[c])
+            poles = closed_loop_poles(tp.a, tp.b, tp.c, np.asarray(k, np.float64))
+            assert poles.real.max() < -1e-3, (tp.speed, tp.climb)
+            assert np.abs(poles).max() * 0.05 < 1.0  # slow enough for the 20 Hz discrete controller
 
 
 def _phase_span(df, name):

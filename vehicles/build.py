@@ -32,7 +32,7 @@ from sim_jax.vehicle import VehicleConfig, VehicleParams, VehicleState
 from vehicles import disk_cache
 from vehicles.common import VehicleSpec
 from vehicles.configurations import MITIGATION as CONFIG_MITIGATION
-from vehicles.configurations import MAX_DEV_STATE, PSI, Design, design_all
+from vehicles.configurations import MAX_DEV_STATE, PSI, Design, climb_axis, design_all
 from vehicles.envelope import Envelope, envelope
 
 SCHEDULE_FRACTIONS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.12)  # of the cruise speed
@@ -214,7 +214,7 @@ def designs(s: VehicleSpec) -> tuple[Design, ...]:
     speeds = tuple(frac * s.cruise_speed for frac in SCHEDULE_FRACTIONS)
     return disk_cache.cached("designs", s, lambda: design_all(
         drivetrain_config(s), plant_params(s), trim_setup(s), _rho(s), speeds, command_range(s), s.thrust_control,
-        s.drivetrain == "independent", partial(rotor_torque_limit, s)))
+        s.drivetrain == "independent", partial(rotor_torque_limit, s), climb_axis(s.climb_rate, s.descent_rate)))
 
 
 def rotor_torque_limit(s: VehicleSpec, omega_rotor: np.ndarray) -> np.ndarray:
@@ -295,9 +295,10 @@ def control_params(s: VehicleSpec) -> ControlParams:
     lo, hi = command_range(s)
     return ControlParams(
         speeds=np.array([tp.speed for tp in ds[0].points]),
-        u_trim=np.array([[tp.controls for tp in d.points] for d in ds]),
-        x_trim=np.array([[tp.x_trim for tp in d.points] for d in ds]),
-        gain=np.array([d.gains for d in ds]), mixer=mixer(s),
+        climbs=np.array(ds[0].climbs),
+        u_trim=np.array([[[tp.controls for tp in row] for row in d.climb_points] for d in ds]),
+        x_trim=np.array([[[tp.x_trim for tp in row] for row in d.climb_points] for d in ds]),
+        gain=np.array([d.climb_gains for d in ds]), mixer=mixer(s),
         cmd_min=np.float64(lo), cmd_max=np.float64(hi),
         integ_limit=np.array([30.0, CLIMB_INTEGRATOR_LIMIT[s.thrust_control], 100.0, 5.0]),
         # variable RPM: a rotor off is commanded to rest; a collective-pitch rotor keeps its

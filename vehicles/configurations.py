@@ -17,6 +17,19 @@ A lost variable-RPM rotor is not stopped in the design: undriven, it freewheels,
 forward flight with real thrust (about the others' at cruise), so its trim speed is found from
 "no shaft torque" and its speed stays a state of the design model (sim_jax.trim).
 
+Each configuration is scheduled on speed and climb rate: at every scheduled speed, trims
+climbing and descending at fractions of the mission's rates (CLIMB_FRACTIONS), continued outwards
+from level flight, each with its own LQI. Level-flight gains do not hold in a descent: the intact
+octocopter's at 40 m/s leave a pole at +0.09 1/s in the mission's 4.6 m/s descent, one with a
+rotor lost +2.6 1/s at 50 m/s. A climb cell whose trim or LQI fails flies the cell nearer level.
+
+Each configuration's trims are continued from speed to speed in CONTINUATION_STEPS sub-steps:
+the redundant rotors' allocation (sim_jax.trim) has more than one optimum, and a whole schedule
+step lets it jump to another. On a mirror-symmetric vehicle (mirror_partners) a lost rotor whose
+partner was designed already is designed from the mirror image of the partner's trims, each
+checked to be that image (MIRROR_TOLERANCE): the octocopter designs 4 of its 8 rotor-out
+configurations in 2.5 s each instead of 5-7 s.
+
 A strategy is accepted when its trim converges at every scheduled speed with every running rotor's
 command in range and its torque within its drive's limit (IRP, or the peak torque), the rotors
 still running command heave, roll, pitch (and yaw) independently (authority()), and its closed
@@ -46,6 +59,21 @@ MIN_AUTHORITY = 0.005  # smallest accepted authority() [-]: below it the LQI nee
 PSI, R_RATE = 8, 5  # indices of heading and yaw rate in the regulated state
 RCOND = 1e-3  # pseudo-inverse cut of the allocation's effectiveness (rows of unit norm) [-]
 
+CLIMB_FRACTIONS = (-1.0, -0.5, 0.0, 0.5, 1.0)  # the climb axis: of the mission's descent (<0) and climb rates
+CONTINUATION_STEPS = 4  # trims per schedule step that carry a configuration's allocation from one speed to the next
+MIRROR_TOLERANCE = 1e-3  # largest change of any trim unknown [rad or -] from the mirror image of its partner's
+#   trim for a configuration to be taken as that trim's mirror image (design_all): the allocation stops
+#   on its step (sim_jax.trim.KKT_TOLERANCE), which leaves its point ~1e-5 off where the cost is flat
+#   along the trim manifold (octo_vrpm rotor 5 lost, 50 m/s: 9.4e-6); another optimum is ~0.1 away
+CONTINUATION_TOLERANCE = 1e-4  # allocation tolerance of the trims between scheduled speeds [rad or -]: they
+#   only carry the allocation along its branch (the scheduled speed's own trim converges fully)
+
+
+def climb_axis(climb_rate: float, descent_rate: float) -> tuple[float, ...]:
+    """The schedule's climb rates [m/s], descents negative, level flight in the middle."""
+    return tuple(f * (descent_rate if f < 0 else climb_rate) for f in CLIMB_FRACTIONS)
+
+
 MITIGATION = {"nominal": guidance.CONTINUE, "rotor out": guidance.DIVERT, "opposite off": guidance.DIVERT,
               "yaw given up": guidance.LAND_NOW, "untrimmable": guidance.LAND_NOW}
 
@@ -62,6 +90,9 @@ class Design:
     poles: tuple[np.ndarray, ...]  # closed-loop poles of the design model at each speed [1/s]
     allocation: tuple["AllocationPoint", ...]  # the allocator's tables at each speed
     setups: tuple[TrimSetup, ...]  # how the trim at each speed was set up (none: no strategy trims)
+    climbs: tuple[float, ...] = (0.0,)  # climb rates of the schedule's climb axis [m/s] (negative: descent)
+    climb_points: tuple[tuple[TrimPoint, ...], ...] = ()  # (speed, climb) trims flown by the gains below
+    climb_gains: tuple[tuple[np.ndarray, ...], ...] = ()  # (speed, climb) LQI gains (n_u, n_x + 4)
 
     @property
     def label(self) -> str:
@@ -180,21 +211,99 @@ def _design_gain(tp: TrimPoint, st: TrimSetup, yaw: bool, control: str) -> tuple
     return full, closed_loop_poles(a, b, c, k)
 
 
-def _attempt(ctx, lost: int | None, strategy: str, off: tuple[int, ...], yaw: bool, nominal) -> Design | None:
-    """The design of one strategy, or None where a trim or its closed loop fails."""
-    cfg, pp, base, rho, speeds, cmd_range, control, torque_limit = ctx
+def mirror_partners(hub: np.ndarray, spin: np.ndarray) -> np.ndarray | None:
+    """(n_r,) the rotor each rotor is the mirror image of across the vehicle's x-z plane (hub
+    at the same x and z and the opposite y, spinning the other way), or None where some rotor
+    has no such partner. A mirror-symmetric vehicle that loses rotor j flies as the mirror
+    image of the one that loses its partner: same commands, opposite roll and lateral flapping."""
+    hub, spin = np.asarray(hub, float), np.asarray(spin, float)
+    image = hub * np.array([1.0, -1.0, 1.0])
+    partner = [np.flatnonzero((np.linalg.norm(image[i] - hub, axis=1) < 1e-9) & (spin == -spin[i])) for i in range(len(hub))]
+    return np.array([p[0] for p in partner]) if all(p.size == 1 for p in partner) else None
+
+
+def _mirrored(tp: TrimPoint, partner: np.ndarray) -> np.ndarray:
+    """The trim unknowns (guess_from) of tp's mirror image: per-rotor commands and flapping
+    exchanged between partners, roll and lateral flapping of the opposite sign."""
+    n_r, n_u = partner.size, tp.controls.size
+    z = guess_from(tp)
+    flap = z[n_u + 2:].reshape(n_r, 2)[partner] * np.array([1.0, -1.0])
+    return np.concatenate([z[:n_u][partner], [-z[n_u], z[n_u + 1]], flap.ravel()])
+
+
+class _Problem(NamedTuple):
+    """What every configuration of one vehicle is designed for (design_all's arguments)."""
+
+    cfg: object  # sim_jax.transmission.DrivetrainConfig
+    pp: object  # sim_jax.plant.PlantParams
+    base: TrimSetup  # the intact vehicle's controls
+    rho: float  # air density [kg/m^3]
+    speeds: tuple[float, ...]  # scheduled forward speeds [m/s]
+    cmd_range: tuple[float, float]  # a running rotor's command range [rad or -]
+    control: str  # "collective" or "rpm"
+    torque_limit: object  # rotor speed (n,) [rad/s] -> most torque the drives give [N m]
+    climbs: tuple[float, ...]  # the climb axis [m/s]
+
+
+def _flyable(ctx: _Problem, tp: TrimPoint, st: TrimSetup, yaw: bool) -> tuple[np.ndarray, np.ndarray] | None:
+    """The LQI gain and closed-loop poles of a trim that is in range (_in_range) and that its
+    gain stabilises; None for any other."""
+    if not _in_range(tp, st, ctx.cmd_range, ctx.torque_limit):
+        return None
+    try:
+        k, poles = _design_gain(tp, st, yaw, ctx.control)
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    return (k, poles) if np.all(poles.real < 0.0) else None
+
+
+def _climbing(ctx: _Problem, tp0: TrimPoint, st: TrimSetup, k0: np.ndarray, yaw: bool,
+              starts: dict[int, np.ndarray] | None = None) -> tuple[list, list]:
+    """The trims and LQI gains along the climb axis at tp0's speed, each climb trim continued
+    outwards from level flight (tp0, its gain k0), or started from `starts` (climb cell: trim
+    unknowns) where given. A climb where the trim fails (not converged, a command or torque out
+    of range) or its LQI does not stabilise it flies the cell nearer level flight (the level
+    gains hold there, or the envelope says they do not)."""
+    cfg, pp, rho, climbs = ctx.cfg, ctx.pp, ctx.rho, ctx.climbs
+    mid = climbs.index(0.0)
+    points, gains = {mid: tp0}, {mid: k0}
+    for side in (range(mid + 1, len(climbs)), range(mid - 1, -1, -1)):
+        inner = mid
+        for c in side:
+            guess = (starts or {}).get(c, guess_from(points[inner]))
+            tp = trim_level(cfg, pp, st, rho, tp0.speed, guess, climb=climbs[c])
+            flyable = _flyable(ctx, tp, st, yaw)
+            if flyable is None:
+                points[c], gains[c] = points[inner], gains[inner]
+            else:
+                points[c], gains[c], inner = tp, flyable[0], c
+    return [points[c] for c in range(len(climbs))], [gains[c] for c in range(len(climbs))]
+
+
+def _attempt(ctx: _Problem, lost: int | None, strategy: str, off: tuple[int, ...], yaw: bool, nominal,
+             image: tuple["Design", np.ndarray] | None = None) -> Design | None:
+    """The design of one strategy, or None where a trim or its closed loop fails. With `image`
+    (a design, the rotors' mirror partners) every trim starts from the mirror image of that
+    design's, and the attempt fails unless each level trim is that image (MIRROR_TOLERANCE)."""
+    cfg, pp, base, rho, speeds = ctx.cfg, ctx.pp, ctx.base, ctx.rho, ctx.speeds
     n_r = len(base.on)
-    points, gains, poles, alloc, setups = [], [], [], [], []
+    points, gains, poles, alloc, setups, c_points, c_gains = [], [], [], [], [], [], []
     for j, v in enumerate(speeds):
         ref = nominal[j] if nominal is not None else None
         st = _setup(base, n_r, off, yaw, ref.controls if ref is not None else np.zeros(np.shape(base.mixer)[1]), lost)
         # continuation: from this configuration's trim at the previous speed, the first one
         # from the intact hover trim with the stopped rotors' speeds zeroed; a freewheeling
         # rotor restarts from its intact speed (a stopped rotor's loads have no gradient)
-        if points:
+        if image is not None:
+            guess = _mirrored(image[0].points[j], image[1])
+        elif points:
             guess = guess_from(points[-1])
             if st.rpm is not None and lost is not None and v > 0.0:
                 guess[lost] = ref.controls[lost]
+            # the allocation continued in small speed steps: from a trim a whole schedule step
+            # away, the first Newton steps may carry the redundant rotors to another optimum
+            for w in np.linspace(speeds[j - 1], v, CONTINUATION_STEPS + 1)[1:-1]:
+                guess = guess_from(trim_level(cfg, pp, st, rho, float(w), guess, tolerance=CONTINUATION_TOLERANCE))
         elif ref is not None:
             guess = guess_from(ref)
             if st.rpm is not None:
@@ -202,20 +311,24 @@ def _attempt(ctx, lost: int | None, strategy: str, off: tuple[int, ...], yaw: bo
         else:
             guess = None
         tp = trim_level(cfg, pp, st, rho, v, guess)
-        if not _in_range(tp, st, cmd_range, torque_limit) or authority(tp, st, yaw) < MIN_AUTHORITY:
+        if image is not None and np.max(np.abs(guess_from(tp) - guess)) > MIRROR_TOLERANCE:
             return None
-        try:
-            k, pl = _design_gain(tp, st, yaw, control)
-        except (np.linalg.LinAlgError, ValueError):
-            return None
-        if not np.all(pl.real < 0.0):
+        flyable = _flyable(ctx, tp, st, yaw)
+        if flyable is None or authority(tp, st, yaw) < MIN_AUTHORITY:
             return None
         points.append(tp)
-        gains.append(k)
-        poles.append(pl)
-        alloc.append(allocation_point(tp, st, yaw, torque_limit))
+        gains.append(flyable[0])
+        poles.append(flyable[1])
+        alloc.append(allocation_point(tp, st, yaw, ctx.torque_limit))
         setups.append(st)
-    return Design(lost, strategy, off, tuple(points), tuple(gains), tuple(poles), tuple(alloc), tuple(setups))
+    for j, (tp, st, k) in enumerate(zip(points, setups, gains)):
+        starts = None if image is None else {c: _mirrored(cell, image[1]) for c, cell in
+                                             enumerate(image[0].climb_points[j]) if cell.climb == ctx.climbs[c]}
+        cp, cg = _climbing(ctx, tp, st, k, yaw, starts)
+        c_points.append(tuple(cp))
+        c_gains.append(tuple(cg))
+    return Design(lost, strategy, off, tuple(points), tuple(gains), tuple(poles), tuple(alloc), tuple(setups),
+                  ctx.climbs, tuple(c_points), tuple(c_gains))
 
 
 def _untrimmable(intact: Design, i: int) -> Design:
@@ -223,30 +336,47 @@ def _untrimmable(intact: Design, i: int) -> Design:
     gone = [a._replace(effect=a.effect * (np.arange(a.acting.size) != i)[None, :],
                        acting=a.acting & (np.arange(a.acting.size) != i)) for a in intact.allocation]
     gone = [a._replace(inverse=np.linalg.pinv(a.effect, rcond=RCOND)) for a in gone]
-    return Design(i, "untrimmable", (i,), intact.points, intact.gains, intact.poles, tuple(gone), ())
+    return Design(i, "untrimmable", (i,), intact.points, intact.gains, intact.poles, tuple(gone), (),
+                  intact.climbs, intact.climb_points, intact.climb_gains)
 
 
 def design_all(cfg, pp, base: TrimSetup, rho: float, speeds: tuple[float, ...], cmd_range: tuple[float, float],
-               control: str, rotor_out: bool, torque_limit) -> tuple[Design, ...]:
+               control: str, rotor_out: bool, torque_limit, climbs: tuple[float, ...] = (0.0,)) -> tuple[Design, ...]:
     """The intact design and, with ``rotor_out``, one per lost rotor (module docstring).
-    torque_limit(rotor speed (n,) [rad/s]) -> (n,) most torque the drives give at the rotors [N m]."""
-    ctx = (cfg, pp, base, rho, speeds, cmd_range, control, torque_limit)
+    torque_limit(rotor speed (n,) [rad/s]) -> (n,) most torque the drives give at the rotors [N m].
+    climbs: the climb axis [m/s] (climb_axis), level flight (0) among them."""
+    ctx = _Problem(cfg, pp, base, rho, speeds, cmd_range, control, torque_limit, tuple(climbs))
     intact = _attempt(ctx, None, "nominal", (), True, None)
     if intact is None:
         raise ValueError("the intact vehicle cannot be trimmed and stabilised at every scheduled speed")
     out = [intact]
     n_r = len(base.on)
+    partner = mirror_partners(pp.rotor.hub, pp.rotor.spin) if np.shape(base.mixer)[1] == n_r else None
     for i in range(n_r if rotor_out else 0):
-        pair = (i, opposite(i, n_r))
-        tries = (("rotor out", (i,), True), ("opposite off", pair, True), ("yaw given up", (i,), False),
-                 ("yaw given up", pair, False))
-        if base.rpm is None:  # a collective-pitch rotor has no speed command to switch it off with
-            tries = tuple(t for t in tries if len(t[1]) == 1)
         found = None
-        for strategy, off, yaw in tries:
-            found = _attempt(ctx, i, strategy, off, yaw, intact.points)
-            if found is not None:
-                break
-        out.append(found or _untrimmable(intact, i))
+        if partner is not None and partner[i] < i and out[1 + partner[i]].setups:
+            # the mirror image of the partner's design: the same strategy (the ones before it
+            # fail for both), every trim from the image of the partner's, in 1-2 Newton steps
+            # instead of a continuation; where the vehicle is not quite symmetric, the search
+            d = out[1 + partner[i]]
+            found = _attempt(ctx, i, d.strategy, tuple(int(partner[k]) for k in d.off), d.strategy != "yaw given up",
+                             intact.points, (d, partner))
+        out.append(found or _search(ctx, intact, i))
     return tuple(out)
+
+
+def _search(ctx: _Problem, intact: Design, i: int) -> Design:
+    """Rotor i lost: the first strategy (module docstring) that trims and stabilises at every
+    scheduled speed."""
+    n_r = len(ctx.base.on)
+    pair = (i, opposite(i, n_r))
+    tries = (("rotor out", (i,), True), ("opposite off", pair, True), ("yaw given up", (i,), False),
+             ("yaw given up", pair, False))
+    if ctx.base.rpm is None:  # a collective-pitch rotor has no speed command to switch it off with
+        tries = tuple(t for t in tries if len(t[1]) == 1)
+    for strategy, off, yaw in tries:
+        found = _attempt(ctx, i, strategy, off, yaw, intact.points)
+        if found is not None:
+            return found
+    return _untrimmable(intact, i)
 

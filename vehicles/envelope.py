@@ -3,20 +3,19 @@ descent rates it flies steadily with margin.
 
 At every scheduled speed, the configuration's level trim (its design point) and trims climbing
 and descending at fractions of the mission's rates, searched outwards from level flight until
-the first one that fails, are each judged by four margins:
+the first one that fails, are each judged by its margins:
 
 1. ``trim``: the trim converges (force and moment residual below the design's tolerance);
 2. ``command``: every running rotor's command inside the middle 90 % of its range (the issue's
    margin; Vahana's allocation also keeps rotor thrust within ~1.4 x the hover average);
 3. ``torque``: every running rotor's shaft torque within 90 % of its drive's limit, both ways
    (a variable-RPM rotor in a descent is braked by its motor: past the limit it runs away);
-4. ``moment``: from the trim, the running rotors can still give ROLL_PITCH_MARGIN of roll and
+4. ``attitude``: the trim's roll and pitch within MAX_TRIM_ATTITUDE;
+5. ``moment``: from the trim, the running rotors can still give ROLL_PITCH_MARGIN of roll and
    pitch acceleration both ways (and YAW_MARGIN of yaw where the configuration keeps yaw),
    inside the command range;
-5. ``stability``: the configuration's gains at that speed, designed in level flight,
-   stabilise the linearisation there. The schedule has no climb axis, so this is what stops
-   a divert descending where the level-flight gains no longer hold (octo_vrpm with a rotor
-   lost descends at 50 m/s with a pole at +2.5 1/s).
+6. ``stability``: the gains the controller flies there (blended along the schedule's climb
+   axis, vehicles.configurations; its end cells' beyond it) stabilise the linearisation.
 
 What is recorded per speed: whether level flight has margin, the largest climb and descent
 rate that do, and the first failing margin each way (the report's figure). The divert and the
@@ -26,8 +25,11 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
+from sim_jax.controller import hat_weights
 from sim_jax.lqi import closed_loop_poles
 from sim_jax.trim import TrimPoint, converged, TrimSetup, guess_from, trim_level
 
@@ -39,9 +41,15 @@ RANGE_MARGIN = 0.9  # share of the command range and of the torque limit a trim 
 ROLL_PITCH_MARGIN = 0.2  # [rad/s^2]
 YAW_MARGIN = 0.01  # [rad/s^2]
 STABLE = 1e-3  # [1/s] largest real part of a closed-loop pole taken as stable (neutral modes: unregulated position, a stopped rotor's speed integrator)
-CLIMB_FRACTIONS = (0.25, 0.5, 1.0, 1.5)  # of the mission's climb (descent) rate, searched outwards
+CLIMB_FRACTIONS = (0.5, 1.0, 1.5)  # of the mission's climb (descent) rate, searched outwards: the
+#   design's climb cells (vehicles.configurations.CLIMB_FRACTIONS), whose trims are judged as they
+#   are, and one beyond them
 AXIS_ROWS = (2, 3, 4, 5)  # heave, roll, pitch, yaw accelerations (w, p, q, r dot) in the regulated state
-MARGINS = ("ok", "trim", "command", "torque", "moment", "stability", "no strategy")
+MAX_TRIM_ATTITUDE = np.radians(20.0)  # [rad] steepest steady roll or pitch with margin: the
+# classifier's critical attitude (det.classify.Thresholds.critical_attitude), so that a divert
+# flown inside the envelope is not judged critical for its trim (octo_vrpm descends at 50 m/s
+# pitched 22 deg nose down)
+MARGINS = ("ok", "trim", "command", "torque", "attitude", "moment", "stability", "no strategy")
 
 
 class Envelope(NamedTuple):
@@ -106,6 +114,8 @@ def judge(tp: TrimPoint, st: TrimSetup, gain: np.ndarray, yaw: bool, cmd_range: 
     limit = np.asarray(torque_limit(np.asarray(tp.mech.omega)[:n_r]), float)
     if np.any(np.abs(tp.rotor_torque[running]) > RANGE_MARGIN * limit[running]):
         return "torque"
+    if np.max(np.abs(np.asarray(tp.mech.body.euler[:2]))) > MAX_TRIM_ATTITUDE:
+        return "attitude"
     e = rotor_effectiveness(tp, st, omega_nominal)
     if not yaw:
         e = e[:3]
@@ -130,6 +140,15 @@ def _search(trim, judge_at, tp0: TrimPoint, rates: tuple[float, ...]) -> tuple[f
     return best, "ok"
 
 
+def flown_gain(climbs: tuple[float, ...], gains: tuple[np.ndarray, ...], rate: float) -> np.ndarray:
+    """The gain the controller flies at climb rate `rate` [m/s]: the climb axis's gains
+    blended with the kernel's own weights (sim_jax.controller.hat_weights), the end ones beyond
+    it; in float64."""
+    with jax.enable_x64(True):
+        weights = np.asarray(hat_weights(jnp.asarray(climbs, jnp.float64), jnp.float64(rate)))
+    return np.tensordot(weights, np.stack(gains), axes=1)
+
+
 def envelope(design, setups: tuple[TrimSetup, ...], cfg, pp, rho: float, cmd_range: tuple[float, float],
              torque_limit, omega_nominal: float, climb_rate: float, descent_rate: float) -> Envelope:
     """The envelope of one configuration (vehicles.configurations.Design, flown with `setups`
@@ -141,14 +160,15 @@ def envelope(design, setups: tuple[TrimSetup, ...], cfg, pp, rho: float, cmd_ran
         return Envelope(speeds, np.zeros(n, bool), np.zeros(n), np.zeros(n), none, none, none)
     yaw = design.strategy != "yaw given up"
     level, climb, descent, c_lim, d_lim, l_lim = [], [], [], [], [], []
-    for tp0, st, k in zip(design.points, setups, design.gains):
-        def judge_at(tp, st=st, k=k):
-            return judge(tp, st, k, yaw, cmd_range, torque_limit, omega_nominal)
+    for tp0, st, row, cells in zip(design.points, setups, design.climb_gains, design.climb_points):
+        def judge_at(tp, st=st, row=row):
+            return judge(tp, st, flown_gain(design.climbs, row, tp.climb), yaw, cmd_range, torque_limit, omega_nominal)
 
-        def trim(rate, guess, st=st._replace(cmd_range=None), v=tp0.speed):
-            # Newton from the level trim's allocation (min-norm steps keep close to it); the
-            # bounded re-allocation of the design's trims costs 5-10x as much
-            return trim_level(cfg, pp, st, rho, v, guess, climb=rate)
+        def trim(rate, guess, st=st, v=tp0.speed, cells=cells):
+            """The design's trim at `rate` where it has its own (not one nearer level flown
+            there), else one with the design's allocation."""
+            own = [tp for tp in cells if tp.climb == rate]
+            return own[0] if own else trim_level(cfg, pp, st, rho, v, guess, climb=rate)
 
         verdict = judge_at(tp0)
         l_lim.append(verdict)

@@ -106,9 +106,10 @@ def hover_trim(spec: VehicleSpec, mass: float, cg: float, d_isa: float) -> TrimP
 def _integrators(p: VehicleParams, tp: TrimPoint) -> np.ndarray:
     """(4,) LQI integrators at which the nominal hover gains command the trim tp."""
     cp = p.control
-    k = np.asarray(cp.gain[0, 0], np.float64)
+    hover = (0, 0, int(np.argmin(np.abs(np.asarray(cp.climbs)))))  # intact, hover, level: the schedule's cell
+    k = np.asarray(cp.gain[hover], np.float64)
     n_x = tp.x_trim.size
-    rhs = (np.asarray(cp.u_trim[0, 0], np.float64) - k[:, :n_x] @ (tp.x_trim - np.asarray(cp.x_trim[0, 0]))
+    rhs = (np.asarray(cp.u_trim[hover], np.float64) - k[:, :n_x] @ (tp.x_trim - np.asarray(cp.x_trim[hover]))
            - tp.controls)
     integ = np.linalg.lstsq(k[:, n_x:], rhs, rcond=None)[0]
     lim = np.asarray(cp.integ_limit, np.float64)
