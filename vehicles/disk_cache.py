@@ -2,9 +2,9 @@
 
 Designing a vehicle (trims at every scheduled speed for every rotor-out configuration, an LQI
 for each, vehicles.configurations) and finding its envelopes (vehicles.envelope) is float64
-work that every ``det run`` repeats before its first branch: 17 s for the electric quadrotor
-and 44 s for the octocopter on the project's 2-core machine (2026-12-23), of a set-up of 54 s
-and about 70 s. The result depends only on the vehicle's numbers, the code that designs and
+work that every ``det run`` repeats before its first branch: 80 s for the octocopter (designs
+70 s, envelopes 10 s) on the project's 2-core machine (2026-12-24), of a set-up of 87 s; the
+electric quadrotor's set-up is 27 s with its design, 18 s without. The result depends only on the vehicle's numbers, the code that designs and
 the numerical libraries, so it is kept under ``$UAM_DET_CACHE/designs/`` (default
 ``~/.cache/uam-det``), keyed by the SHA-256 of the VehicleSpec's repr, of the sources of
 ``sim_jax`` and ``vehicles``, and of the NumPy, SciPy and JAX versions: a changed number, an
