@@ -4,8 +4,8 @@ Designing a vehicle (trims at every scheduled speed for every rotor-out configur
 for each, vehicles.configurations) and finding its envelopes (vehicles.envelope) is float64
 work that every ``det run`` repeats before its first branch: 80 s for the octocopter (designs
 70 s, envelopes 10 s) on the project's 2-core machine (2026-12-24), of a set-up of 87 s; the
-electric quadrotor's set-up is 27 s with its design, 18 s without. The result depends only on the vehicle's numbers, the code that designs and
-the numerical libraries, so it is kept under ``$UAM_DET_CACHE/designs/`` (default
+electric quadrotor's set-up is 27 s with its design, 18 s without. The result depends only on
+the vehicle's numbers, the code that designs and the numerical libraries, so it is kept under ``$UAM_DET_CACHE/designs/`` (default
 ``~/.cache/uam-det``), keyed by the SHA-256 of the VehicleSpec's repr, of the sources of
 ``sim_jax`` and ``vehicles``, and of the NumPy, SciPy and JAX versions: a changed number, an
 edited model file or an upgraded library designs afresh. A file that cannot be read (a partial
