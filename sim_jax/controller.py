@@ -46,7 +46,7 @@ class ControlParams(NamedTuple):
     rotor_off: jnp.ndarray  # (n_cfg, n_rotors) bool: rotor commanded to rest (speed 0) in each configuration
     fixed_pitch: jnp.ndarray  # (n_rotors,) blade pitch of variable-RPM rotors [rad] (unused otherwise)
     allocation: al.AllocationParams  # rotor effectiveness and torque bounds of each configuration
-    heading_linear: jnp.ndarray  # (n_cfg,) heading error each configuration's gains act on [rad] (heading_frame)
+    heading_linear: jnp.ndarray  # (n_cfg, n_sched) heading error each configuration's gains act on at each speed [rad] (heading_frame; 0 where yaw is given up)
 
 
 def regulated_state(m: Mech) -> jnp.ndarray:
@@ -145,7 +145,7 @@ def control_law(cp: ControlParams, integ, m: Mech, extra, ref_vx, ref_climb, dt,
     effect, inverse, c0, torque, slope, limit = (_blend(w2, table[config, pair]) for table in (
         ap.effect, ap.inverse, ap.command, ap.torque, ap.torque_slope, ap.torque_limit))
     n_x = x.shape[0]
-    x, x_trim, integ_h = heading_frame(x, x_trim, integ, cp.heading_linear[config])
+    x, x_trim, integ_h = heading_frame(x, x_trim, integ, _blend(w2, cp.heading_linear[config, pair]))
     u = u_trim - matvec(k[:, :n_x], x - x_trim) - matvec(k[:, n_x:], integ_h)
     lo, hi = al.command_bounds(c0, torque, slope, limit, capacity, cp.cmd_min, cp.cmd_max)
     alloc = al.allocate(effect, inverse, c0, matvec(cp.mixer, u), lo, hi, ap.acting[config])

@@ -213,6 +213,12 @@ def guidance_step(gp: GuidanceParams, gs: GuidanceState, x, h, vx, climb, t, dt,
     decel = jnp.where((mode == LAND_NOW) & (config != 0), BRAKE_FRACTION * gp.accel, gp.accel)
     land_rate = jnp.minimum(jnp.where(h > 10.0, gp.emergency_rate, gp.touchdown_rate), _stop_first(h, vx, decel))
     land_rate = jnp.minimum(land_rate, jnp.maximum(down, gp.touchdown_rate))
+    # with a rotor lost, a land-now descends only once it is as slow as the divert descends
+    # (EnvelopeLimits.descent_speed): hexa_vrpm without rotor 1, slowing from 50 m/s in the
+    # 2.3 m/s descent its envelope allows there, ran rotor 3 into its windmill brake within 20 s
+    # and was lost; slowing level first, it lands
+    level_first = (config != 0) & (jnp.abs(gs.vx_cmd) > gp.envelope.descent_speed[config])
+    land_rate = jnp.where(level_first, 0.0, land_rate)
     vx_t = jnp.select([mode == DIVERT, mode == LAND_NOW], [vx_d, 0.0], vx_n)
     # off the plan, the climb reference keeps inside the envelope at the speed commanded
     # (a touchdown's last metres excepted: the ground is reached at the touchdown rate)

@@ -57,3 +57,26 @@ def test_a_land_now_with_a_rotor_lost_slows_at_the_planned_deceleration(config, 
     for k in range(100):
         gs, ref = step(gs, 0.1 * k)
     assert float(ref.vx) == pytest.approx(50.0 - decel * 10.0, abs=1e-3)
+
+
+@pytest.mark.parametrize("config", [0, 1])
+def test_a_land_now_with_a_rotor_lost_descends_only_once_slow(config):
+    """Flying a rotor-out configuration, a land-now from cruise holds its height until it is as
+    slow as its envelope's descent speed (here 10 m/s), then descends; intact, it descends at
+    once (hexa_vrpm without rotor 1, slowing in the descent its envelope allows at 50 m/s, was
+    lost; slowing level first, it lands)."""
+    env = guidance.unlimited(jnp.array([0.0, 50.0]), 2)._replace(descent_speed=jnp.array([jnp.inf, 10.0]))
+    gp = _params()._replace(mitigation_of_config=jnp.zeros(2, jnp.int32), envelope=env)
+    seg = int(np.flatnonzero(np.asarray(gp.mission.kind) == Kind.CRUISE)[0])
+    gs = guidance.initial_guidance(1000.0)._replace(seg=jnp.int32(seg), vx_cmd=jnp.float32(50.0))
+    step = jax.jit(lambda gs, t: guidance.guidance_step(gp, gs, 0.0, 1000.0, gs.vx_cmd, 0.0, t, 0.1,
+                                                        jnp.int32(guidance.LAND_NOW), False, config))
+    fast, slow = [], []
+    for k in range(4000):
+        gs, ref = step(gs, 0.1 * k)
+        (fast if float(gs.vx_cmd) > 10.0 else slow).append(float(ref.climb))
+    assert fast and slow
+    if config == 0:
+        assert min(fast) < -1.0
+    else:
+        assert max(abs(c) for c in fast) == 0.0 and min(slow) < -1.0

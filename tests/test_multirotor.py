@@ -46,6 +46,12 @@ def test_rotor_out_strategies_follow_the_layout():
     # rotors' centre loads the aft rotors least (Du et al.'s result is for the CG at the centre)
     kept = {i + 1 for i, st in enumerate(strategies["hexa_vrpm"]) if st != "yaw given up"}
     assert kept <= {3, 4} and strategies["hexa_vrpm"].count("yaw given up") >= 4
+    # ... but only in hover and slow flight: from 30 m/s it trims with every axis (McKay et al.:
+    # PNPNPN trims in forward flight after a rotor loss), and flies cruise with heading held
+    for d in build.designs(registry.spec("hexa_vrpm"))[1:]:
+        speeds = np.array([tp.speed for tp in d.points])
+        assert all(np.array(d.yaw_kept)[speeds >= 30.0]), d.label
+        assert d.strategy != "yaw given up" or not d.yaw_kept[0], d.label
     full = [s for s in strategies["hexa_vrpm_ppnnpn"] if s in ("rotor out", "opposite off")]
     assert 2 <= len(full) < 6  # some, not all: the forward CG loads the front rotors
     assert set(strategies["octo_vrpm"]) == {"rotor out"}
@@ -155,6 +161,24 @@ def test_octocopter_flies_on_after_a_motor_loss_in_hover(octo_hover):
     assert np.degrees(df[["phi", "theta"]].abs().to_numpy().max()) < 15.0
     assert df["rotor_speed_1"].iloc[-1] < 0.3 * df["rotor_speed_1"].iloc[0]  # rotor 1 has spun down
     assert abs(df["motor_torque_1"].iloc[-1]) < 1e-6
+
+
+@pytest.mark.slow
+def test_hexacopter_that_gives_up_yaw_in_hover_lands_after_a_cruise_motor_loss():
+    """hexa_vrpm loses motor 1 at 50 m/s: it keeps every axis in cruise, slows level, gives up
+    yaw below 30 m/s and lands turning, its attitude within the critical 20 deg throughout (it
+    rolled past 90 deg within 6 s while yaw was given up at every speed)."""
+    from det.runner import JaxSimulator
+    from fault_catalog.vehicles import inventory
+
+    sim = JaxSimulator("hexa_vrpm", "ndarc:leg2", batch_size=1, devices=1, dt=0.05)
+    event = parse_fault_spec("motor1.no_torque@700", inventory("hexa_vrpm"))
+    df = sim.record([sim.initial_state()], [fault_set([event], 3, np.float32)])[0]
+    after = df[df["t"] >= 700.0]
+    assert df["phase"].iloc[-1] == "landed"
+    assert np.degrees(np.maximum(after["phi"].abs(), after["theta"].abs())).max() < 20.0
+    assert abs(after["r"]).max() > 0.1  # it did give up yaw (it turns in the slow descent)
+    assert after["ground_speed"].iloc[-1] < 1.0
 
 
 @pytest.mark.slow

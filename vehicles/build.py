@@ -306,8 +306,8 @@ def control_params(s: VehicleSpec) -> ControlParams:
         rotor_off=np.array([[i in d.off and s.thrust_control == "rpm" for i in range(s.n_rotors)] for d in ds]),
         fixed_pitch=np.full(s.n_rotors, fixed_pitch(s) if s.thrust_control == "rpm" else 0.0),
         allocation=_allocation(s, ds),
-        # the design's largest acceptable heading deviation, none once yaw is given up
-        heading_linear=np.array([0.0 if d.strategy == "yaw given up" else MAX_DEV_STATE[PSI] for d in ds]),
+        # the design's largest acceptable heading deviation, none where yaw is given up
+        heading_linear=np.array([[MAX_DEV_STATE[PSI] if kept else 0.0 for kept in d.yaw_kept] for d in ds]),
     )
 
 

@@ -10,7 +10,12 @@ are tried in order (McKay, Niemiec, Gandhi 2018; Du, Quan, Cai 2015; Mueller, D'
 2. ``opposite off``: the opposite rotor is switched off as well, every axis controlled;
 3. ``yaw given up``: the yaw equation dropped from the trim and the heading and yaw rate from
    the design model (the vehicle may turn slowly about its thrust), first with the other rotors
-   all running, then with the opposite one switched off too;
+   all running, then with the opposite one switched off too. Only where it must be: at each
+   scheduled speed the trim with every axis is tried first and kept where it is flyable
+   (Design.yaw_kept). McKay, Niemiec and Gandhi's PNPNPN hexacopter trims in forward flight
+   after a rotor loss although it cannot in hover, and so do ours: hexa_vrpm without rotor 1
+   keeps yaw from 30 m/s; given up there, its gains without heading feedback left a
+   directional mode unstable in forward flight (the envelope's "stability" margin);
 4. ``untrimmable``: none of these trims with every command in range: the intact gains fly on.
 
 A lost variable-RPM rotor is not stopped in the design: undriven, it freewheels, windmilling in
@@ -93,10 +98,15 @@ class Design:
     climbs: tuple[float, ...] = (0.0,)  # climb rates of the schedule's climb axis [m/s] (negative: descent)
     climb_points: tuple[tuple[TrimPoint, ...], ...] = ()  # (speed, climb) trims flown by the gains below
     climb_gains: tuple[tuple[np.ndarray, ...], ...] = ()  # (speed, climb) LQI gains (n_u, n_x + 4)
+    yaw_kept: tuple[bool, ...] = ()  # at each scheduled speed: heading and yaw rate regulated (every axis)
 
     @property
     def label(self) -> str:
-        return "intact" if self.lost is None else f"rotor {self.lost + 1} lost: {self.strategy}"
+        if self.lost is None:
+            return "intact"
+        given_up = [f"{tp.speed:.0f}" for tp, kept in zip(self.points, self.yaw_kept) if not kept]
+        where = f" at {', '.join(given_up)} m/s" if 0 < len(given_up) < len(self.points) else ""
+        return f"rotor {self.lost + 1} lost: {self.strategy}{where}"
 
 
 class AllocationPoint(NamedTuple):
@@ -152,12 +162,14 @@ def _setup(base: TrimSetup, n_r: int, off: tuple[int, ...], yaw: bool, u_nominal
 
 def _in_range(tp: TrimPoint, st: TrimSetup, cmd_range: tuple[float, float], torque_limit) -> bool:
     """The trim converged, every running rotor's command is in range and no rotor asks more
-    torque than its drive can give (torque_limit(rotor speed) [N m] at the rotor)."""
+    torque than its drive can give, driving or braking (torque_limit(rotor speed) [N m] at the
+    rotor): a variable-RPM rotor in a descent may be held back by its motor (hexa_vrpm's
+    rotor-1-out trim at 40 m/s in a 4.6 m/s descent braked rotor 3 with 5.7 kN m, its limit 4.9)."""
     cmd = np.asarray(st.mixer) @ tp.controls
     running = np.asarray(st.on) > 0
     ok_cmd = np.all((cmd[running] >= cmd_range[0]) & (cmd[running] <= cmd_range[1]))
     speed = np.asarray(tp.mech.omega)[: len(running)]
-    ok_torque = np.all(tp.rotor_torque <= torque_limit(speed))
+    ok_torque = np.all(np.abs(tp.rotor_torque) <= torque_limit(speed))
     return bool(ok_cmd and ok_torque and converged(tp))
 
 
@@ -282,15 +294,18 @@ def _climbing(ctx: _Problem, tp0: TrimPoint, st: TrimSetup, k0: np.ndarray, yaw:
 
 def _attempt(ctx: _Problem, lost: int | None, strategy: str, off: tuple[int, ...], yaw: bool, nominal,
              image: tuple["Design", np.ndarray] | None = None) -> Design | None:
-    """The design of one strategy, or None where a trim or its closed loop fails. With `image`
-    (a design, the rotors' mirror partners) every trim starts from the mirror image of that
-    design's, and the attempt fails unless each level trim is that image (MIRROR_TOLERANCE)."""
+    """The design of one strategy, or None where a trim or its closed loop fails. yaw False: yaw
+    given up where the trim with every axis is not flyable, speed by speed. With `image` (a
+    design, the rotors' mirror partners) every trim starts from the mirror image of that
+    design's, yaw kept where the image keeps it, and the attempt fails unless each level trim
+    is that image (MIRROR_TOLERANCE)."""
     cfg, pp, base, rho, speeds = ctx.cfg, ctx.pp, ctx.base, ctx.rho, ctx.speeds
     n_r = len(base.on)
-    points, gains, poles, alloc, setups, c_points, c_gains = [], [], [], [], [], [], []
+    points, gains, poles, alloc, setups, c_points, c_gains, kept = [], [], [], [], [], [], [], []
     for j, v in enumerate(speeds):
         ref = nominal[j] if nominal is not None else None
-        st = _setup(base, n_r, off, yaw, ref.controls if ref is not None else np.zeros(np.shape(base.mixer)[1]), lost)
+        held = ref.controls if ref is not None else np.zeros(np.shape(base.mixer)[1])
+        st = setups[-1] if setups else _setup(base, n_r, off, yaw, held, lost)
         # continuation: from this configuration's trim at the previous speed, the first one
         # from the intact hover trim with the stopped rotors' speeds zeroed; a freewheeling
         # rotor restarts from its intact speed (a stopped rotor's loads have no gradient)
@@ -310,25 +325,39 @@ def _attempt(ctx: _Problem, lost: int | None, strategy: str, off: tuple[int, ...
                 guess[:n_r] *= np.asarray(st.on)
         else:
             guess = None
-        tp = trim_level(cfg, pp, st, rho, v, guess)
-        if image is not None and np.max(np.abs(guess_from(tp) - guess)) > MIRROR_TOLERANCE:
+        every_axis = yaw or image is None or image[0].yaw_kept[j]
+        found = _trim_and_gain(ctx, every_axis, _setup(base, n_r, off, every_axis, held, lost), v, guess)
+        if found is None and not yaw and every_axis and image is None:  # yaw given up here
+            every_axis, found = False, _trim_and_gain(ctx, False, _setup(base, n_r, off, False, held, lost), v, guess)
+        if found is None:
             return None
-        flyable = _flyable(ctx, tp, st, yaw)
-        if flyable is None or authority(tp, st, yaw) < MIN_AUTHORITY:
+        tp, st, flyable = found
+        if image is not None and np.max(np.abs(guess_from(tp) - guess)) > MIRROR_TOLERANCE:
             return None
         points.append(tp)
         gains.append(flyable[0])
         poles.append(flyable[1])
-        alloc.append(allocation_point(tp, st, yaw, ctx.torque_limit))
+        alloc.append(allocation_point(tp, st, every_axis, ctx.torque_limit))
         setups.append(st)
+        kept.append(every_axis)
     for j, (tp, st, k) in enumerate(zip(points, setups, gains)):
         starts = None if image is None else {c: _mirrored(cell, image[1]) for c, cell in
                                              enumerate(image[0].climb_points[j]) if cell.climb == ctx.climbs[c]}
-        cp, cg = _climbing(ctx, tp, st, k, yaw, starts)
+        cp, cg = _climbing(ctx, tp, st, k, kept[j], starts)
         c_points.append(tuple(cp))
         c_gains.append(tuple(cg))
     return Design(lost, strategy, off, tuple(points), tuple(gains), tuple(poles), tuple(alloc), tuple(setups),
-                  ctx.climbs, tuple(c_points), tuple(c_gains))
+                  ctx.climbs, tuple(c_points), tuple(c_gains), tuple(kept))
+
+
+def _trim_and_gain(ctx: _Problem, yaw: bool, st: TrimSetup, v: float, guess) -> tuple | None:
+    """(trim, setup, (gain, poles)) of level flight at `v` [m/s] with setup `st`, or None where
+    it is not flyable (_flyable) or its rotors lack authority (MIN_AUTHORITY)."""
+    tp = trim_level(ctx.cfg, ctx.pp, st, ctx.rho, v, guess)
+    flyable = _flyable(ctx, tp, st, yaw)
+    if flyable is None or authority(tp, st, yaw) < MIN_AUTHORITY:
+        return None
+    return tp, st, flyable
 
 
 def _untrimmable(intact: Design, i: int) -> Design:
@@ -337,7 +366,7 @@ def _untrimmable(intact: Design, i: int) -> Design:
                        acting=a.acting & (np.arange(a.acting.size) != i)) for a in intact.allocation]
     gone = [a._replace(inverse=np.linalg.pinv(a.effect, rcond=RCOND)) for a in gone]
     return Design(i, "untrimmable", (i,), intact.points, intact.gains, intact.poles, tuple(gone), (),
-                  intact.climbs, intact.climb_points, intact.climb_gains)
+                  intact.climbs, intact.climb_points, intact.climb_gains, intact.yaw_kept)
 
 
 def design_all(cfg, pp, base: TrimSetup, rho: float, speeds: tuple[float, ...], cmd_range: tuple[float, float],
@@ -359,7 +388,7 @@ def design_all(cfg, pp, base: TrimSetup, rho: float, speeds: tuple[float, ...], 
             # fail for both), every trim from the image of the partner's, in 1-2 Newton steps
             # instead of a continuation; where the vehicle is not quite symmetric, the search
             d = out[1 + partner[i]]
-            found = _attempt(ctx, i, d.strategy, tuple(int(partner[k]) for k in d.off), d.strategy != "yaw given up",
+            found = _attempt(ctx, i, d.strategy, tuple(int(partner[k]) for k in d.off), all(d.yaw_kept),
                              intact.points, (d, partner))
         out.append(found or _search(ctx, intact, i))
     return tuple(out)

@@ -117,7 +117,8 @@ def envelope_entries(s: VehicleSpec) -> list[dict]:
         {"configuration": d.label, "strategy": d.strategy, "speed_m_s": np.round(e.speeds, 3).tolist(),
          "level": [bool(v) for v in e.level], "climb_m_s": np.round(e.climb, 3).tolist(),
          "descent_m_s": np.round(e.descent, 3).tolist(), "level_limit": list(e.level_limit),
-         "climb_limit": list(e.climb_limit), "descent_limit": list(e.descent_limit)}
+         "climb_limit": list(e.climb_limit), "descent_limit": list(e.descent_limit),
+         "yaw_kept": [bool(k) for k in d.yaw_kept]}
         for d, e in zip(build.designs(s), build.envelopes(s))
     ]
 

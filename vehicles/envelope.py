@@ -158,10 +158,10 @@ def envelope(design, setups: tuple[TrimSetup, ...], cfg, pp, rho: float, cmd_ran
     if not setups:
         none = ("no strategy",) * n
         return Envelope(speeds, np.zeros(n, bool), np.zeros(n), np.zeros(n), none, none, none)
-    yaw = design.strategy != "yaw given up"
     level, climb, descent, c_lim, d_lim, l_lim = [], [], [], [], [], []
-    for tp0, st, row, cells in zip(design.points, setups, design.climb_gains, design.climb_points):
-        def judge_at(tp, st=st, row=row):
+    for tp0, st, row, cells, yaw in zip(design.points, setups, design.climb_gains, design.climb_points,
+                                        design.yaw_kept):
+        def judge_at(tp, st=st, row=row, yaw=yaw):
             return judge(tp, st, flown_gain(design.climbs, row, tp.climb), yaw, cmd_range, torque_limit, omega_nominal)
 
         def trim(rate, guess, st=st, v=tp0.speed, cells=cells):
