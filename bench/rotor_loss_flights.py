@@ -1,7 +1,7 @@
 """The rotor-loss flights of the fault-tolerant-flight issue, flown on the current models: each
 vehicle on the one-leg NDARC mission (dt 0.05 s) with a rotor lost in cruise at 700 s.
 
-Run: ``python bench/rotor_loss_flights.py [--out docs/rotor_loss_flights.png]`` (about 3 min on
+Run: ``python bench/rotor_loss_flights.py [--out docs/rotor_loss_flights.png]`` (about 4 min on
 2 cores). Prints, per flight, how it ends (phase, time, ground and vertical speed at the end) and
 its largest attitude after the fault, and draws attitude and height against time.
 """
@@ -25,6 +25,7 @@ FLIGHTS = (
     ("hexa_vrpm_ppnnpn", "motor1.no_torque@700"),
     ("hexa_vrpm", "motor1.no_torque@700"),
     ("hexa_vp", "motor1.no_torque@700"),
+    ("hexa_vp", "motor2.no_torque@700"),
     ("quad_electric", "rshaft1.shaft_break@700"),
     ("quad_electric", "rshaft2.shaft_break@700"),
 )

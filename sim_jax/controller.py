@@ -43,7 +43,7 @@ class ControlParams(NamedTuple):
     cmd_min: jnp.ndarray  # () lowest rotor command: collective [rad] or speed over nominal [-]
     cmd_max: jnp.ndarray  # () highest rotor command
     integ_limit: jnp.ndarray  # (4,) anti-windup bound of each integrator [m, m, m s, rad s]
-    rotor_off: jnp.ndarray  # (n_cfg, n_rotors) bool: rotor commanded to rest (speed 0) in each configuration
+    rotor_off: jnp.ndarray  # (n_cfg, n_rotors) bool: rotor each configuration does without: a variable-RPM one commanded to rest (speed 0), a collective-pitch one to no thrust (sim_jax.vehicle)
     fixed_pitch: jnp.ndarray  # (n_rotors,) blade pitch of variable-RPM rotors [rad] (unused otherwise)
     allocation: al.AllocationParams  # rotor effectiveness and torque bounds of each configuration
     heading_linear: jnp.ndarray  # (n_cfg, n_sched) heading error each configuration's gains act on at each speed [rad] (heading_frame; 0 where yaw is given up)
@@ -155,4 +155,4 @@ def control_law(cp: ControlParams, integ, m: Mech, extra, ref_vx, ref_climb, dt,
     free = alloc.delivered[jnp.array(INTEGRATOR_AXES)] | (jnp.abs(grown) <= jnp.abs(integ))
     integ = jnp.where(free, grown, integ)
     command = jnp.clip(alloc.command, cp.cmd_min, cp.cmd_max)
-    return integ, jnp.where(cp.rotor_off[config], 0.0, command), u  # a variable-RPM rotor off: stopped
+    return integ, jnp.where(cp.rotor_off[config], 0.0, command), u  # a variable-RPM rotor off: stopped (collective: sim_jax.vehicle)

@@ -97,14 +97,8 @@ def rotor_loads(p: RotorParams, omega, theta0, v_hub, rates, flap, rho) -> Rotor
     # power over a vanishing speed): loads are taken at that limit, at the tip speed
     # |v_hub| / ADVANCE_LIMIT, and scaled down with (Omega R / tip)^2, so they fall continuously
     # to zero with the rotor speed and stay bounded at any speed or sign.
-    spin_tip = omega * p.radius
-    tip = jnp.maximum(jnp.maximum(spin_tip, jnp.sqrt(jnp.sum(v_hub**2, axis=1) + 1e-12) / ADVANCE_LIMIT), 1.0)
-    slow = (jnp.maximum(spin_tip, 0.0) / tip) ** 2  # 1 inside BEMT's range [-]
-    mux, muy = v_hub[:, 0] / tip, v_hub[:, 1] / tip
-    mu = jnp.sqrt(mux**2 + muy**2 + 1e-12)
-    direction = jnp.stack([flap[:, 0], flap[:, 1], -jnp.ones_like(omega)], axis=1)
-    direction = direction / jnp.linalg.norm(direction, axis=1, keepdims=True)  # TPP normal, "up"
-    lam_c = jnp.sum(v_hub * direction, axis=1) / tip  # hub moving along the TPP normal sends air down the disk
+    tip, mux, muy, mu, direction, lam_c = _disk_flow(p, omega, v_hub, flap)
+    slow = (jnp.maximum(omega * p.radius, 0.0) / tip) ** 2  # 1 inside BEMT's range [-]
     lam = solve_inflow(p, theta0, mu, lam_c)
     ct = thrust_coefficient(p, theta0, mu, lam)
     lam_i = lam - lam_c
@@ -119,6 +113,30 @@ def rotor_loads(p: RotorParams, omega, theta0, v_hub, rates, flap, rho) -> Rotor
     hub_moment = jnp.stack([k_beta * flap[:, 1], -k_beta * flap[:, 0], p.spin * torque], axis=1)
     moment = jnp.cross(p.hub, force) + hub_moment
     return RotorLoads(thrust, torque, force, moment, flap_dot, lam_i)
+
+
+def _disk_flow(p: RotorParams, omega, v_hub, flap):
+    """(tip speed [m/s], mu_x, mu_y, mu, TPP normal (n, 3) "up", climb inflow ratio lam_c) of
+    each rotor: the tip speed is at least the hub airspeed over ADVANCE_LIMIT (rotor_loads)."""
+    tip = jnp.maximum(jnp.maximum(omega * p.radius, jnp.sqrt(jnp.sum(v_hub**2, axis=1) + 1e-12) / ADVANCE_LIMIT), 1.0)
+    mux, muy = v_hub[:, 0] / tip, v_hub[:, 1] / tip
+    mu = jnp.sqrt(mux**2 + muy**2 + 1e-12)
+    direction = jnp.stack([flap[:, 0], flap[:, 1], -jnp.ones_like(omega)], axis=1)
+    direction = direction / jnp.linalg.norm(direction, axis=1, keepdims=True)  # TPP normal, "up"
+    lam_c = jnp.sum(v_hub * direction, axis=1) / tip  # hub moving along the TPP normal sends air down the disk
+    return tip, mux, muy, mu, direction, lam_c
+
+
+def zero_thrust_pitch(p: RotorParams, omega, v_hub, flap):
+    """(n,) root collective [rad] at which each rotor gives no thrust: thrust_coefficient = 0,
+    with no induced inflow (lam = lam_c). Arguments as rotor_loads'. In hover it is -0.75 x the
+    twist (the 3/4-radius section at zero pitch: +9 deg for -12 deg of twist); at a high advance
+    ratio (a rotor spinning down in forward flight) it tends to -twist / 2. In hover the floored
+    inflow of solve_inflow has no zero-thrust solution near that pitch (C_T jumps across zero
+    between 9 and 11 deg for hexa_vp): there the rotor still pushes down, up to 3.5 kN at full
+    speed on hexa_vp, falling with the speed squared as it spins down."""
+    _, _, _, mu, _, lam_c = _disk_flow(p, omega, v_hub, flap)
+    return (0.5 * lam_c - 0.25 * p.twist * (1.0 + mu**2)) / (1.0 / 3.0 + 0.5 * mu**2)
 
 
 def _flap_rate(p: RotorParams, omega, theta0, mux, muy, mu, lam, rates, flap):

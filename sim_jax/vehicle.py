@@ -24,7 +24,8 @@ from sim_jax.hybrid_powertrain import HybridParams, HybridState, hybrid_step
 from sim_jax.powertrain import PowerOut
 from sim_jax.turboshaft_powertrain import TurboshaftPowertrainParams, TurboshaftPowertrainState, turboshaft_powertrain_step
 from sim_jax.mission import PHASE_CODE, Kind
-from sim_jax.plant import Mech, PlantInputs, PlantParams, loads, rk4
+from sim_jax.plant import Mech, PlantInputs, PlantParams, hub_air_velocity, loads, rk4
+from sim_jax.rotor import zero_thrust_pitch
 
 
 ALT_WASHOUT = 0.05
@@ -153,6 +154,18 @@ nominal speed is the floor), or fixed pitch with each rotor's speed reference co
 (variable RPM; its speed loop and rotor speed are states of the LQI, sim_jax.trim; the lowest
 speed the controller may command is the floor: slower, the rotor no longer obeys)."""
 
+def _unloaded_pitch(p: "VehicleParams", m: Mech, wind, config, rotor_nodes, collective):
+    """(n_rotors,) collective [rad]: a collective-pitch rotor its configuration does without
+    (controller.ControlParams.rotor_off) pitched to no thrust while its dead drive spins down
+    (rotor.zero_thrust_pitch, from the rotor's speed and the hub's airspeed); the rest as
+    commanded. Held at its trim pitch, hexa_vp's rotor 1, lost at 50 m/s, slowed with its disk
+    tilted into the flow and pushed down with up to 1.7 kN (no autorotation there: the air comes
+    through the disk from above), which the design, where the rotor is stopped, does not know."""
+    idle = zero_thrust_pitch(p.plant.rotor, m.omega[rotor_nodes], hub_air_velocity(p.plant, m.body, wind), m.flap)
+    idle = jnp.clip(idle, p.control.cmd_min, p.control.cmd_max)
+    return jnp.where(p.control.rotor_off[config], idle, collective)
+
+
 CONTROLLED_ATTITUDE = 0.35  # [rad] EST: 20 deg, det.classify's critical attitude; beyond it a flight is
 # an excursion the envelope's steady trims do not speak of, and its speeds are not counted in
 # the envelope excess (a vehicle tumbling after a loss of control falls far beyond any envelope)
@@ -272,6 +285,8 @@ def step(cfg: VehicleConfig, p: VehicleParams, s: VehicleState, f: FaultSet):
                                                    ref.vx, ref.climb, dt, config,
                                                    _torque_capacity(dcfg, f, t, reported))
         collective, omega_ref = thrust.rotor_inputs(p.control, command, dp.omega_nominal)
+        if cfg.thrust_control == "collective" and p.control.rotor_off.shape[0] > 1:
+            collective = _unloaded_pitch(p, m, wind, config, rotor_nodes, collective)
     label = transmission.group_labels(dcfg, transmission.link_intact(dcfg, f, t))
     reach = transmission.group_matrix(label)
     with jax.named_scope("powertrain"):

@@ -183,3 +183,30 @@ def test_rotor_loads_stay_bounded_at_any_speed_sign_and_inflow():
             worst = max(worst, float(np.abs(torque).max()))
     # the bound: the torque of the rotor at 1.5 x hover speed in a 12 m/s climb, with margin
     assert worst < 4000.0, worst
+
+
+def test_a_rotor_at_its_zero_thrust_pitch_gives_no_thrust():
+    """rotor.zero_thrust_pitch (a lost collective-pitch rotor spinning down): in edgewise flight,
+    level, climbing or descending, with the disk tilted into the flow, the loads at that pitch
+    carry under 1 % of the hover thrust from full speed down to a tenth of it; and in hover the
+    pitch is -0.75 x the twist (the 3/4-radius section at zero pitch). In hover itself the
+    plant's floored momentum inflow (rotor.solve_inflow) has no zero-thrust solution near that
+    pitch (C_T jumps across zero between 9 and 11 deg), so the loads are not checked there."""
+    import jax.numpy as jnp
+
+    from sim_jax.rotor import rotor_loads, zero_thrust_pitch
+    from vehicles import build, registry
+
+    s = registry.spec("hexa_vp")
+    rp = jax.tree.map(lambda a: jnp.asarray(a, jnp.float32)[:1], build.plant_params(s).rotor)
+    hover_thrust = s.gross_mass * 9.80665 / s.n_rotors
+    flap = jnp.zeros((1, 2), jnp.float32)
+    for v in ([50.0, 0.0, -6.7], [50.0, 0.0, 0.0], [30.0, 0.0, 3.0], [20.0, 0.0, -1.0], [20.0, 0.0, 1.0]):
+        v_hub = jnp.array([v], jnp.float32)
+        for omega in np.linspace(0.1, 1.0, 10) * s.omega_nominal:
+            om = jnp.array([omega], jnp.float32)
+            pitch = zero_thrust_pitch(rp, om, v_hub, flap)
+            thrust = rotor_loads(rp, om, pitch, v_hub, jnp.zeros(3, jnp.float32), flap, jnp.float32(1.225)).thrust
+            assert abs(float(thrust[0])) < 0.01 * hover_thrust, (v, omega, float(thrust[0]))
+    pitch = zero_thrust_pitch(rp, jnp.array([s.omega_nominal], jnp.float32), jnp.zeros((1, 3), jnp.float32), flap)
+    assert float(pitch[0]) == pytest.approx(-0.75 * float(rp.twist[0]), rel=1e-5)

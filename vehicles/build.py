@@ -301,9 +301,9 @@ def control_params(s: VehicleSpec) -> ControlParams:
         gain=np.array([d.climb_gains for d in ds]), mixer=mixer(s),
         cmd_min=np.float64(lo), cmd_max=np.float64(hi),
         integ_limit=np.array([30.0, CLIMB_INTEGRATOR_LIMIT[s.thrust_control], 100.0, 5.0]),
-        # variable RPM: a rotor off is commanded to rest; a collective-pitch rotor keeps its
-        # trim collective while it spins down (flat pitch would push it down: twist -12 deg)
-        rotor_off=np.array([[i in d.off and s.thrust_control == "rpm" for i in range(s.n_rotors)] for d in ds]),
+        # variable RPM: a rotor off is commanded to rest; a collective-pitch one is pitched to
+        # no thrust while it spins down (sim_jax.vehicle._unloaded_pitch)
+        rotor_off=np.array([[i in d.off for i in range(s.n_rotors)] for d in ds]),
         fixed_pitch=np.full(s.n_rotors, fixed_pitch(s) if s.thrust_control == "rpm" else 0.0),
         allocation=_allocation(s, ds),
         # the design's largest acceptable heading deviation, none where yaw is given up

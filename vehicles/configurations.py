@@ -52,14 +52,13 @@ from sim_jax import guidance
 from sim_jax.allocation import YAW
 from sim_jax.lqi import closed_loop_poles, lqi_gain
 from sim_jax.trim import YAW_RESIDUAL, converged, TrimPoint, TrimSetup, guess_from, trim_level
-from vehicles.envelope import acting_rotors, rotor_effectiveness
+from vehicles.envelope import WINDMILL_SPEED, acting_rotors, rotor_effectiveness, still_flapping
 
 # LQI weights by Bryson's rule: largest acceptable deviation of each regulated quantity.
 MAX_DEV_STATE = (1.0, 1.0, 0.5, 0.3, 0.3, 0.3, 0.1, 0.1, 0.1, 3.0)  # u v w [m/s] p q r [rad/s] phi theta psi [rad] y [m]
 MAX_DEV_INTEG = (5.0, 2.0, 10.0, 1.0)  # integral of: speed error [m], climb error [m], y [m s], psi [rad s]
 MAX_CONTROL = (0.02, 0.01, 0.01, 0.02)  # quadrotor mixer: collective, longitudinal, lateral, pedal [rad]
 MAX_ROTOR_COMMAND = {"collective": 0.02, "rpm": 0.03}  # per-rotor: collective [rad], speed over nominal [-]
-WINDMILL_SPEED = 1.0  # [rad/s] a freewheeling rotor slower than this in trim is taken as stopped
 MIN_AUTHORITY = 0.005  # smallest accepted authority() [-]: below it the LQI needs gains >200x larger on the weak combination
 PSI, R_RATE = 8, 5  # indices of heading and yaw rate in the regulated state
 RCOND = 1e-3  # pseudo-inverse cut of the allocation's effectiveness (rows of unit norm) [-]
@@ -202,10 +201,13 @@ def _design_gain(tp: TrimPoint, st: TrimSetup, yaw: bool, control: str) -> tuple
     n_x, n_u = tp.a.shape[0], tp.b.shape[1]
     n_r = len(st.on)
     per_rotor = n_u == n_r
-    keep_x = np.ones(n_x, bool)
+    # a stopped rotor's flapping (envelope.still_flapping) is not regulated: the LQI stabilised
+    # its spurious pole through the body, and hexa_vp's rotor-1-out gains had 2.7 rad of rotor 2
+    # collective per rad of it, which the rotor in flight (spinning down) does not follow
+    keep_x = ~still_flapping(tp, st)
+    turning = np.asarray(tp.mech.omega)[:n_r] > WINDMILL_SPEED
     if st.rpm is not None:  # an undriven rotor has no speed integrator; a stopped one no speed either
         base = n_x - 2 * n_r
-        turning = np.asarray(tp.mech.omega)[:n_r] > WINDMILL_SPEED
         for i in np.flatnonzero(np.asarray(st.on) == 0):
             keep_x[base + n_r + i] = False
             keep_x[base + i] = bool(turning[i] and np.asarray(st.wheel)[i] > 0)

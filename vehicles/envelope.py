@@ -49,6 +49,8 @@ MAX_TRIM_ATTITUDE = np.radians(20.0)  # [rad] steepest steady roll or pitch with
 # classifier's critical attitude (det.classify.Thresholds.critical_attitude), so that a divert
 # flown inside the envelope is not judged critical for its trim (octo_vrpm descends at 50 m/s
 # pitched 22 deg nose down)
+WINDMILL_SPEED = 1.0  # [rad/s] an undriven rotor slower than this in trim is taken as stopped
+FLAP = 10  # index of the first rotor's flapping in the regulated state (controller.regulated_state)
 MARGINS = ("ok", "trim", "command", "torque", "attitude", "moment", "stability", "no strategy")
 
 
@@ -87,6 +89,20 @@ def rotor_effectiveness(tp: TrimPoint, st: TrimSetup, omega_nominal: float) -> n
     return e * acting[None, :]
 
 
+def still_flapping(tp: TrimPoint, st: TrimSetup) -> np.ndarray:
+    """(n_x,) bool: the flapping states (controller.regulated_state) of rotors not driven and
+    stopped in the trim (slower than WINDMILL_SPEED). A stopped rotor's tip-path plane moves no
+    load (its rows of A into the body are zero) and its flapping model, made for a turning
+    rotor, has a spurious pole there (+0.59 1/s for hexa_vp's rotor 1 at 10 m/s): the design
+    neither regulates it nor counts it (vehicles.configurations)."""
+    n_r = len(st.on)
+    still = (np.asarray(st.on) == 0) & (np.asarray(tp.mech.omega)[:n_r] <= WINDMILL_SPEED)
+    mask = np.zeros(tp.a.shape[0], bool)
+    for i in np.flatnonzero(still):
+        mask[FLAP + 2 * i: FLAP + 2 * i + 2] = True
+    return mask
+
+
 def _moment_room(e: np.ndarray, c: np.ndarray, lo: float, hi: float, axis: int) -> float:
     """Smallest of the + and - accelerations about `axis` [rad/s^2] the acting rotors give from
     commands c inside [lo, hi], along the minimum-norm command direction of that axis alone."""
@@ -122,7 +138,9 @@ def judge(tp: TrimPoint, st: TrimSetup, gain: np.ndarray, yaw: bool, cmd_range: 
     need = (ROLL_PITCH_MARGIN, ROLL_PITCH_MARGIN) + ((YAW_MARGIN,) if yaw else ())
     if any(_moment_room(e, c, lo, hi, 1 + k) < m for k, m in enumerate(need)):
         return "moment"
-    if np.max(closed_loop_poles(tp.a, tp.b, tp.c, gain).real) > STABLE:
+    moving = ~still_flapping(tp, st)
+    a, b, c = tp.a[np.ix_(moving, moving)], tp.b[moving], tp.c[:, moving]
+    if np.max(closed_loop_poles(a, b, c, gain[:, np.concatenate([moving, np.ones(4, bool)])]).real) > STABLE:
         return "stability"
     return "ok"
 
