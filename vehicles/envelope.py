@@ -41,9 +41,8 @@ RANGE_MARGIN = 0.9  # share of the command range and of the torque limit a trim 
 ROLL_PITCH_MARGIN = 0.2  # [rad/s^2]
 YAW_MARGIN = 0.01  # [rad/s^2]
 STABLE = 1e-3  # [1/s] largest real part of a closed-loop pole taken as stable (neutral modes: unregulated position, a stopped rotor's speed integrator)
-CLIMB_FRACTIONS = (0.5, 1.0, 1.5)  # of the mission's climb (descent) rate, searched outwards: the
-#   design's climb cells (vehicles.configurations.CLIMB_FRACTIONS), whose trims are judged as they
-#   are, and one beyond them
+BEYOND = 0.5  # of the mission's climb (descent) rate: how far past the design's last climb cell
+#   the envelope searches (search_rates)
 AXIS_ROWS = (2, 3, 4, 5)  # heave, roll, pitch, yaw accelerations (w, p, q, r dot) in the regulated state
 MAX_TRIM_ATTITUDE = np.radians(20.0)  # [rad] steepest steady roll or pitch with margin: the
 # classifier's critical attitude (det.classify.Thresholds.critical_attitude), so that a divert
@@ -158,6 +157,14 @@ def _search(trim, judge_at, tp0: TrimPoint, rates: tuple[float, ...]) -> tuple[f
     return best, "ok"
 
 
+def search_rates(climbs: tuple[float, ...], rate: float, sign: float) -> tuple[float, ...]:
+    """The climb (sign +1) or descent (-1) rates [m/s] the envelope searches, outwards: the
+    design's own climb cells on that side (Design.climbs), whose trims are judged as they are,
+    then one BEYOND x the mission's rate past the last."""
+    own = sorted((c for c in climbs if sign * c > 0.0), key=abs)
+    return tuple(own) + ((own[-1] if own else 0.0) + sign * BEYOND * rate,)
+
+
 def flown_gain(climbs: tuple[float, ...], gains: tuple[np.ndarray, ...], rate: float) -> np.ndarray:
     """The gain the controller flies at climb rate `rate` [m/s]: the climb axis's gains
     blended with the kernel's own weights (sim_jax.controller.hat_weights), the end ones beyond
@@ -194,8 +201,8 @@ def envelope(design, setups: tuple[TrimSetup, ...], cfg, pp, rho: float, cmd_ran
         if verdict != "ok":
             climb.append(0.0), descent.append(0.0), c_lim.append(verdict), d_lim.append(verdict)
             continue
-        up, why_up = _search(trim, judge_at, tp0, tuple(f * climb_rate for f in CLIMB_FRACTIONS))
-        down, why_down = _search(trim, judge_at, tp0, tuple(-f * descent_rate for f in CLIMB_FRACTIONS))
+        up, why_up = _search(trim, judge_at, tp0, search_rates(design.climbs, climb_rate, 1.0))
+        down, why_down = _search(trim, judge_at, tp0, search_rates(design.climbs, descent_rate, -1.0))
         climb.append(up), descent.append(down), c_lim.append(why_up), d_lim.append(why_down)
     return Envelope(speeds, np.array(level), np.array(climb), np.array(descent), tuple(c_lim), tuple(d_lim),
                     tuple(l_lim))
