@@ -154,6 +154,7 @@ nominal speed is the floor), or fixed pitch with each rotor's speed reference co
 (variable RPM; its speed loop and rotor speed are states of the LQI, sim_jax.trim; the lowest
 speed the controller may command is the floor: slower, the rotor no longer obeys)."""
 
+
 def _unloaded_pitch(p: "VehicleParams", m: Mech, wind, config, rotor_nodes, collective):
     """(n_rotors,) collective [rad]: a collective-pitch rotor its configuration does without
     (controller.ControlParams.rotor_off) pitched to no thrust while its dead drive spins down

@@ -327,9 +327,9 @@ def _attempt(ctx: _Problem, lost: int | None, strategy: str, off: tuple[int, ...
                 guess[:n_r] *= np.asarray(st.on)
         else:
             guess = None
-        every_axis = yaw or image is None or image[0].yaw_kept[j]
+        every_axis = True if image is None else image[0].yaw_kept[j]
         found = _trim_and_gain(ctx, every_axis, _setup(base, n_r, off, every_axis, held, lost), v, guess)
-        if found is None and not yaw and every_axis and image is None:  # yaw given up here
+        if found is None and not yaw and image is None:  # yaw given up here
             every_axis, found = False, _trim_and_gain(ctx, False, _setup(base, n_r, off, False, held, lost), v, guess)
         if found is None:
             return None
