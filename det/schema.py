@@ -30,7 +30,7 @@ METRICS: tuple[tuple[str, str, str], ...] = (
     ("max_battery_temp", "K", "highest battery pack temperature"),
     ("dest_distance", "m", "distance from the landing point to the planned destination"),
     ("t_end", "s", "mission time at which the branch ended"),
-    ("max_envelope_excess", "m/s", "largest excess, while airborne within 20 deg of level, of the flown speed over the flying configuration's fastest with margin, or of its climb or descent rate over the largest with margin at that speed (vehicles.envelope; a fault met outside the new configuration's envelope starts with it)"),
+    ("max_envelope_excess", "m/s", "largest excess, while airborne within 20 deg of the trim attitude, of the flown speed over the flying configuration's fastest with margin, or of its distance from the nearest speed with margin inside a gap, or of its climb or descent rate over the largest with margin at that speed (vehicles.envelope; a fault met outside the new configuration's envelope starts with it)"),
 )
 
 OUTCOMES = pa.dictionary(pa.int8(), pa.string())

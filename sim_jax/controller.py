@@ -127,8 +127,8 @@ def control_law(cp: ControlParams, integ, m: Mech, extra, ref_vx, ref_climb, dt,
     """One LQI update. extra: the regulated states beyond regulated_state(m) (variable RPM: rotor
     speeds and speed integrators; empty otherwise); config: the gain set (configuration());
     capacity (n_rotors,): the torque fraction each rotor's drives are known to have left (1
-    healthy). Returns (new integrator state (4,), rotor commands (n_rotors,) [rad or -],
-    controls (n_u,))."""
+    healthy). Returns (new integrator state (4,), rotor commands (n_rotors,) [rad or -], the
+    trim's roll and pitch (2,) [rad] the gains fly towards, in the heading frame)."""
     x = jnp.concatenate([regulated_state(m), extra])
     y = tracked_outputs(m)
     # schedule on the reference speed and climb rate: the trim of the commanded flight
@@ -155,4 +155,6 @@ def control_law(cp: ControlParams, integ, m: Mech, extra, ref_vx, ref_climb, dt,
     free = alloc.delivered[jnp.array(INTEGRATOR_AXES)] | (jnp.abs(grown) <= jnp.abs(integ))
     integ = jnp.where(free, grown, integ)
     command = jnp.clip(alloc.command, cp.cmd_min, cp.cmd_max)
-    return integ, jnp.where(cp.rotor_off[config], 0.0, command), u  # a variable-RPM rotor off: stopped (collective: sim_jax.vehicle)
+    trim_tilt = jnp.stack([x_trim[PHI], x_trim[THETA]])
+    # a variable-RPM rotor off: stopped (collective pitch: sim_jax.vehicle)
+    return integ, jnp.where(cp.rotor_off[config], 0.0, command), trim_tilt

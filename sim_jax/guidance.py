@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import jax.numpy as jnp
+import numpy as np
 
 from sim_jax import safe_math
 from sim_jax.mission import PHASE_CODE, Kind, MissionArrays
@@ -48,6 +49,8 @@ class EnvelopeLimits(NamedTuple):
     descent_speed: jnp.ndarray  # (n_cfg,) speed a divert descends at [m/s]
     descent_rate: jnp.ndarray  # (n_cfg,) rate it descends at there [m/s]
     margin: jnp.ndarray  # (n_cfg,) bool: the configuration flies level with margin at some speed
+    cell_lo: jnp.ndarray  # (n_cfg, n_sched) [m/s] the speeds nearer each scheduled one than its
+    cell_hi: jnp.ndarray  # neighbours, where it flies level with margin there (level_cells)
 
 
 class GuidanceState(NamedTuple):
@@ -143,7 +146,23 @@ def _stop_first(h, vx, decel):
 def unlimited(speeds, n_cfg: int) -> EnvelopeLimits:
     """No envelope limits: the mission's speeds and rates everywhere (a hover mission, a test)."""
     inf = jnp.full((n_cfg, jnp.shape(speeds)[0]), jnp.inf)
-    return EnvelopeLimits(jnp.asarray(speeds), inf, inf, inf[:, 0], inf[:, 0], inf[:, 0], jnp.ones(n_cfg, bool))
+    lo, hi = level_cells(speeds, np.ones(inf.shape, bool))
+    return EnvelopeLimits(jnp.asarray(speeds), inf, inf, inf[:, 0], inf[:, 0], inf[:, 0], jnp.ones(n_cfg, bool),
+                          jnp.asarray(lo), jnp.asarray(hi))
+
+
+def level_cells(speeds, level) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) (n_cfg, n_sched) [m/s]: around each scheduled speed the speeds nearer it than
+    its neighbours (the first open below, the last above), where configuration c flies level
+    with margin there (``level`` (n_cfg, n_sched) bool); empty (inf, -inf) where it does not.
+    A speed between two scheduled ones is judged by the nearer: a speed inside the schedule
+    with no margin is a gap that envelope_excess measures (a deceleration to land must cross
+    it), as it measures the speeds past the fastest."""
+    speeds, level = np.asarray(speeds, np.float64), np.asarray(level, bool)
+    mid = 0.5 * (speeds[1:] + speeds[:-1])
+    lo = np.broadcast_to(np.concatenate([[-np.inf], mid]), level.shape)
+    hi = np.broadcast_to(np.concatenate([mid, [np.inf]]), level.shape)
+    return np.where(level, lo, np.inf), np.where(level, hi, -np.inf)
 
 
 def envelope_at(env: EnvelopeLimits, config, v):
@@ -159,11 +178,15 @@ def envelope_at(env: EnvelopeLimits, config, v):
 
 def envelope_excess(env: EnvelopeLimits, config, vx, climb):
     """() [m/s]: how far beyond configuration `config`'s envelope a flight at forward speed vx
-    and climb rate `climb` [m/s] is: its speed over the fastest with margin, or its climb or
-    descent rate over the largest at that speed (envelope_at); 0 inside; inf for a configuration
-    with margin nowhere (its limits are the mission's, EnvelopeLimits)."""
+    and climb rate `climb` [m/s] is: its speed over the fastest with margin, or its speed's
+    distance from the nearest with margin inside a gap (level_cells), or its climb or descent
+    rate over the largest at that speed (envelope_at); 0 inside; inf for a configuration with
+    margin nowhere (its limits are the mission's, EnvelopeLimits)."""
+    v = jnp.abs(vx)
     up, down = envelope_at(env, config, vx)
-    excess = jnp.maximum(jnp.maximum(jnp.abs(vx) - env.speed_max[config], 0.0), jnp.maximum(climb - up, -climb - down))
+    gap = jnp.min(jnp.maximum(jnp.maximum(env.cell_lo[config] - v, v - env.cell_hi[config]), 0.0))
+    speed = jnp.maximum(jnp.maximum(v - env.speed_max[config], 0.0), gap)
+    excess = jnp.maximum(speed, jnp.maximum(climb - up, -climb - down))
     return jnp.where(env.margin[config], excess, jnp.inf)
 
 

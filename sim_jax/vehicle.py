@@ -167,9 +167,11 @@ def _unloaded_pitch(p: "VehicleParams", m: Mech, wind, config, rotor_nodes, coll
     return jnp.where(p.control.rotor_off[config], idle, collective)
 
 
-CONTROLLED_ATTITUDE = 0.35  # [rad] EST: 20 deg, det.classify's critical attitude; beyond it a flight is
-# an excursion the envelope's steady trims do not speak of, and its speeds are not counted in
-# the envelope excess (a vehicle tumbling after a loss of control falls far beyond any envelope)
+CONTROLLED_ATTITUDE = 0.35  # [rad] EST: 20 deg, det.classify's critical attitude; a flight whose roll
+# or pitch is further than this from the trim its gains fly towards is an excursion the
+# envelope's steady trims do not speak of, and its speeds are not counted in the envelope excess
+# (a vehicle tumbling after a loss of control falls far beyond any envelope). Measured from the
+# trim, not from level: a steady descent at 50 m/s is itself pitched 22 deg nose down
 
 ROTOR_LOSS = ((Component.MOTOR, Effect.NO_TORQUE), (Component.MOTOR, Effect.SHORT_CIRCUIT_1))
 """Drive faults that leave its shaft without torque for good (short_circuit_1: after the trip)."""
@@ -282,9 +284,9 @@ def step(cfg: VehicleConfig, p: VehicleParams, s: VehicleState, f: FaultSet):
                                          _mitigation(p, f, t, config), contact, config)
     with jax.named_scope("controller"):
         thrust = THRUST_CONTROLS[cfg.thrust_control]
-        integ, command, _ = controller.control_law(p.control, s.integ, m, thrust.feedback(m, rotor_nodes, s.power),
-                                                   ref.vx, ref.climb, dt, config,
-                                                   _torque_capacity(dcfg, f, t, reported))
+        integ, command, trim_tilt = controller.control_law(
+            p.control, s.integ, m, thrust.feedback(m, rotor_nodes, s.power), ref.vx, ref.climb, dt, config,
+            _torque_capacity(dcfg, f, t, reported))
         collective, omega_ref = thrust.rotor_inputs(p.control, command, dp.omega_nominal)
         if cfg.thrust_control == "collective" and p.control.rotor_off.shape[0] > 1:
             collective = _unloaded_pitch(p, m, wind, config, rotor_nodes, collective)
@@ -319,6 +321,7 @@ def step(cfg: VehicleConfig, p: VehicleParams, s: VehicleState, f: FaultSet):
     # meant to turn: a lost or switched-off rotor is judged by what the vehicle does
     meant = ~(lost | p.control.rotor_off[config])
     speed_ratio = omega_rotor / thrust.speed_floor(p.control, dp.omega_nominal)
+    controlled = jnp.max(jnp.abs(mech.body.euler[:2] - trim_tilt)) < CONTROLLED_ATTITUDE
     sample = metrics.Sample(
         rotor_speed_ratio=jnp.where(meant, speed_ratio, 1.0),
         attitude=attitude,
@@ -334,7 +337,7 @@ def step(cfg: VehicleConfig, p: VehicleParams, s: VehicleState, f: FaultSet):
         battery_temp=_max_or_zero(dout.battery_temp, dout.p_shaft),
         dest_distance=jnp.abs(mech.body.pos[0] - p.x_final),
         t=t + dt,
-        envelope_excess=jnp.where((h > 1.0) & (attitude < CONTROLLED_ATTITUDE),
+        envelope_excess=jnp.where((h > 1.0) & controlled,
                                   guidance.envelope_excess(p.guidance.envelope, config, v_ned[0], -v_ned[2]), 0.0),
     )
     new = VehicleState(

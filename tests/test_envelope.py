@@ -10,7 +10,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from det.classify import classify, outcome_names
+from det.runner import JaxSimulator
+from fault_catalog.vehicles import inventory
 from sim_jax import guidance
+from sim_jax.faults import fault_set, parse_fault_spec, stack
 from sim_jax.lqi import closed_loop_poles
 from sim_jax.mission import Kind
 from sim_jax.trim import guess_from, trim_level
@@ -53,17 +57,28 @@ def test_rotor_one_lost_descends_at_cruise_speed_on_its_climb_axis_gains(octo):
 
 def test_envelope_excess():
     """How far beyond a configuration's envelope a flight is: 0 inside, the speed or rate beyond
-    the limit outside, inf for a configuration with margin nowhere."""
+    the limit outside, inf for a configuration with margin nowhere; a speed inside the schedule
+    without level margin (configuration 2 at 25 m/s) is a gap, measured from the nearest speed
+    judged by a scheduled one that has margin."""
     speeds = jnp.array([0.0, 25.0, 50.0])
-    env = guidance.EnvelopeLimits(speeds, jnp.array([[3.0, 4.0, 2.0]] * 2), jnp.array([[2.0, 4.0, 1.0]] * 2),
-                                  jnp.array([50.0, 50.0]), jnp.array([25.0, 25.0]), jnp.array([4.0, 4.0]),
-                                  jnp.array([True, False]))
+    level = np.array([[True, True, True], [False, False, False], [True, False, True]])
+    lo, hi = guidance.level_cells(speeds, level)
+    np.testing.assert_array_equal(lo[2], [-np.inf, np.inf, 37.5])
+    np.testing.assert_array_equal(hi[2], [12.5, -np.inf, np.inf])
+    env = guidance.EnvelopeLimits(speeds, jnp.array([[3.0, 4.0, 2.0]] * 3), jnp.array([[2.0, 4.0, 1.0]] * 3),
+                                  jnp.array([50.0, 50.0, 50.0]), jnp.array([25.0, 25.0, 25.0]),
+                                  jnp.array([4.0, 4.0, 4.0]), jnp.array([True, False, True]),
+                                  jnp.asarray(lo), jnp.asarray(hi))
     excess = jax.jit(guidance.envelope_excess)
     assert float(excess(env, 0, 20.0, -1.5)) == 0.0
     assert float(excess(env, 0, 30.0, -4.0)) == pytest.approx(3.0)  # 1 m/s allowed between 25 and 50
     assert float(excess(env, 0, 55.0, 0.0)) == pytest.approx(5.0)
     assert float(excess(env, 0, 10.0, 3.5)) == pytest.approx(0.5)
     assert float(excess(env, 1, 0.0, 0.0)) == np.inf
+    assert float(excess(env, 2, 10.0, 0.0)) == 0.0  # nearer 0 m/s, which has margin
+    assert float(excess(env, 2, 25.0, 0.0)) == pytest.approx(12.5)  # the gap's middle
+    assert float(excess(env, 2, -30.0, 0.0)) == pytest.approx(7.5)  # backwards is judged by |speed|
+    assert float(excess(env, 2, 45.0, 0.0)) == 0.0
 
 
 def test_a_trim_past_the_command_margin_is_judged_so(octo):
@@ -88,7 +103,8 @@ def test_the_divert_slows_to_the_envelope_descent_speed_before_descending():
     speeds = jnp.array([0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 56.0])
     down = jnp.array([[2.5, 4.6, 4.6, 4.6, 1.1, 0.0, 0.0]])
     env = guidance.EnvelopeLimits(speeds, jnp.full((1, 7), 4.6), down, jnp.array([56.0]), jnp.array([30.0]),
-                                  jnp.array([4.6]), jnp.array([True]))
+                                  jnp.array([4.6]), jnp.array([True]),
+                                  *guidance.level_cells(speeds, np.ones((1, 7), bool)))
     gp = guidance.GuidanceParams(
         mission, accel=jnp.float32(0.5), vert_accel=jnp.float32(0.5), k_pos=jnp.float32(0.3),
         k_alt=jnp.float32(0.3), emergency_rate=jnp.float32(2.54), touchdown_rate=jnp.float32(0.76),
@@ -114,3 +130,24 @@ def test_the_divert_slows_to_the_envelope_descent_speed_before_descending():
     assert np.all(-climb[sinking & (h > 20.0)] <= np.maximum(lim[sinking & (h > 20.0)], 0.76) + 1e-3)
     ports = np.asarray(mission.vertiports)
     assert np.min(np.abs(ports - x[-1])) < 5.0 and abs(vx[-1]) < 0.5
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("vehicle, fault, beyond", [
+    # rotor 1's configuration has no level margin at 10 m/s (yaw given up there, its directional
+    # mode unstable): the land-now begun low in the descent slows through that gap, turns and
+    # touches down at 10.8 m/s
+    ("hexa_vp", "motor1.no_torque@1331.75", 4.0),
+    # at 50 m/s rotor 2's configuration has no descent margin; the mission's descent there is
+    # pitched 22 deg nose down, which the excess was not counted beyond
+    ("hexa_vrpm_ppnnpn", "motor2.no_torque@1166.71", 4.0),
+])
+def test_a_rotor_loss_in_the_descent_that_is_lost_flew_beyond_its_envelope(vehicle, fault, beyond):
+    """The matrix's two rotor losses lost inside their envelopes (main 8ff1a6a): the envelope
+    excess is counted in a speed gap and measured from the trim attitude, and now says why."""
+    sim = JaxSimulator(vehicle, "ndarc:leg2", batch_size=1, devices=1, dt=0.05)
+    event = parse_fault_spec(fault, inventory(vehicle))
+    start = jax.tree.map(lambda a: np.asarray(a)[None], sim.initial_state())
+    rr = sim.run(start, np.zeros(1), stack([fault_set([event], sim.cfg.n_fault_slots)]), np.full((1, 1), sim.horizon_s))
+    assert outcome_names(classify(rr.metrics, rr.finite, rr.landed, rr.mitigation).outcome) == ["catastrophic"]
+    assert rr.metrics["max_envelope_excess"][0] > beyond

@@ -380,8 +380,9 @@ def envelope_limits(s: VehicleSpec) -> guidance.EnvelopeLimits:
         enough = ok[e.descent[ok] >= s.descent_rate]
         j = enough[-1] if enough.size else ok[np.flatnonzero(e.descent[ok] == e.descent[ok].max())[-1]]
         down_speed[c], down_rate[c] = speeds[j], e.descent[j]
+    cell_lo, cell_hi = guidance.level_cells(speeds, np.array([e.level for e in envs]))
     return guidance.EnvelopeLimits(speeds, climb, descent, speed_max, down_speed, down_rate,
-                                   np.array([e.level.any() for e in envs]))
+                                   np.array([e.level.any() for e in envs]), cell_lo, cell_hi)
 
 
 def drive_params(s: VehicleSpec) -> ed.DriveParams:
