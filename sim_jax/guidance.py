@@ -176,16 +176,23 @@ def envelope_at(env: EnvelopeLimits, config, v):
             jnp.minimum(env.descent[config, i], env.descent[config, j]))
 
 
+def speed_gap(env: EnvelopeLimits, config, vx):
+    """() [m/s]: how far forward speed vx is from the nearest speed configuration `config` flies
+    level with margin at (level_cells); 0 where it has margin, and for a configuration with
+    margin nowhere (which has no envelope to be in a gap of)."""
+    v = jnp.abs(vx)
+    gap = jnp.min(jnp.maximum(jnp.maximum(env.cell_lo[config] - v, v - env.cell_hi[config]), 0.0))
+    return jnp.where(env.margin[config], gap, 0.0)
+
+
 def envelope_excess(env: EnvelopeLimits, config, vx, climb):
     """() [m/s]: how far beyond configuration `config`'s envelope a flight at forward speed vx
     and climb rate `climb` [m/s] is: its speed over the fastest with margin, or its speed's
     distance from the nearest with margin inside a gap (level_cells), or its climb or descent
     rate over the largest at that speed (envelope_at); 0 inside; inf for a configuration with
     margin nowhere (its limits are the mission's, EnvelopeLimits)."""
-    v = jnp.abs(vx)
     up, down = envelope_at(env, config, vx)
-    gap = jnp.min(jnp.maximum(jnp.maximum(env.cell_lo[config] - v, v - env.cell_hi[config]), 0.0))
-    speed = jnp.maximum(jnp.maximum(v - env.speed_max[config], 0.0), gap)
+    speed = jnp.maximum(jnp.maximum(jnp.abs(vx) - env.speed_max[config], 0.0), speed_gap(env, config, vx))
     excess = jnp.maximum(speed, jnp.maximum(climb - up, -climb - down))
     return jnp.where(env.margin[config], excess, jnp.inf)
 
@@ -232,8 +239,12 @@ def guidance_step(gp: GuidanceParams, gs: GuidanceState, x, h, vx, climb, t, dt,
     vx_d, climb_d = _divert(gp, gs, x, h, vx, config)
     up, down = envelope_at(gp.envelope, config, gs.vx_cmd)
     # a land-now slows at the limit, but with a rotor lost at the planned deceleration: octo_vrpm
-    # losing a rotor in cruise (50 m/s) lost control slowing at 0.5 m/s^2
-    decel = jnp.where((mode == LAND_NOW) & (config != 0), BRAKE_FRACTION * gp.accel, gp.accel)
+    # losing a rotor in cruise (50 m/s) lost control slowing at 0.5 m/s^2. A gap in the envelope
+    # (no level margin at the speed commanded) it crosses at the limit: hexa_vp without rotor 1,
+    # slowing at 0.125 m/s^2 through its gap at 10 m/s (a directional pole at +0.11 1/s there),
+    # turned away and touched down at 10.8 m/s
+    braking = (mode == LAND_NOW) & (config != 0) & (speed_gap(gp.envelope, config, gs.vx_cmd) <= 0.0)
+    decel = jnp.where(braking, BRAKE_FRACTION * gp.accel, gp.accel)
     land_rate = jnp.minimum(jnp.where(h > 10.0, gp.emergency_rate, gp.touchdown_rate), _stop_first(h, vx, decel))
     land_rate = jnp.minimum(land_rate, jnp.maximum(down, gp.touchdown_rate))
     # with a rotor lost, a land-now descends only once it is as slow as the divert descends

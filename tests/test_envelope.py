@@ -132,22 +132,33 @@ def test_the_divert_slows_to_the_envelope_descent_speed_before_descending():
     assert np.min(np.abs(ports - x[-1])) < 5.0 and abs(vx[-1]) < 0.5
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("vehicle, fault, beyond", [
-    # rotor 1's configuration has no level margin at 10 m/s (yaw given up there, its directional
-    # mode unstable): the land-now begun low in the descent slows through that gap, turns and
-    # touches down at 10.8 m/s
-    ("hexa_vp", "motor1.no_torque@1331.75", 4.0),
-    # at 50 m/s rotor 2's configuration has no descent margin; the mission's descent there is
-    # pitched 22 deg nose down, which the excess was not counted beyond
-    ("hexa_vrpm_ppnnpn", "motor2.no_torque@1166.71", 4.0),
-])
-def test_a_rotor_loss_in_the_descent_that_is_lost_flew_beyond_its_envelope(vehicle, fault, beyond):
-    """The matrix's two rotor losses lost inside their envelopes (main 8ff1a6a): the envelope
-    excess is counted in a speed gap and measured from the trim attitude, and now says why."""
+def _fly(vehicle: str, fault: str):
+    """The branch's metrics and class: `fault` on the one-leg NDARC mission at dt 0.05 s."""
     sim = JaxSimulator(vehicle, "ndarc:leg2", batch_size=1, devices=1, dt=0.05)
     event = parse_fault_spec(fault, inventory(vehicle))
     start = jax.tree.map(lambda a: np.asarray(a)[None], sim.initial_state())
     rr = sim.run(start, np.zeros(1), stack([fault_set([event], sim.cfg.n_fault_slots)]), np.full((1, 1), sim.horizon_s))
-    assert outcome_names(classify(rr.metrics, rr.finite, rr.landed, rr.mitigation).outcome) == ["catastrophic"]
-    assert rr.metrics["max_envelope_excess"][0] > beyond
+    return rr, outcome_names(classify(rr.metrics, rr.finite, rr.landed, rr.mitigation).outcome)[0]
+
+
+@pytest.mark.slow
+def test_a_rotor_lost_where_the_descent_has_no_margin_is_lost_beyond_its_envelope():
+    """hexa_vrpm_ppnnpn without rotor 2 has no descent margin at 50 m/s, where the mission's
+    descent (pitched 22 deg nose down) meets the fault: lost, and the envelope says so (the
+    excess, gated on 20 deg from level, said 0 on main 8ff1a6a)."""
+    rr, outcome = _fly("hexa_vrpm_ppnnpn", "motor2.no_torque@1166.71")
+    assert outcome == "catastrophic"
+    assert rr.metrics["max_envelope_excess"][0] > 4.0
+
+
+@pytest.mark.slow
+def test_a_land_now_that_crosses_its_envelope_gap_at_the_limit_lands():
+    """hexa_vp without rotor 1 has no level margin at 10 m/s (yaw given up there, a directional
+    pole at +0.11 1/s). Its land-now begun low in the descent crossed that gap at 0.125 m/s^2,
+    turned away and touched down at 10.8 m/s (catastrophic); crossing it at the limit, it lands
+    turning, within the critical attitude. The excess records the gap it crossed."""
+    rr, outcome = _fly("hexa_vp", "motor1.no_torque@1331.75")
+    assert outcome == "critical"  # a land-now
+    assert rr.landed[0] and rr.metrics["touchdown_speed"][0] < 1.0
+    assert np.degrees(rr.metrics["max_attitude"][0]) < 20.0
+    assert rr.metrics["max_envelope_excess"][0] > 2.0

@@ -59,6 +59,26 @@ def test_a_land_now_with_a_rotor_lost_slows_at_the_planned_deceleration(config, 
     assert float(ref.vx) == pytest.approx(50.0 - decel * 10.0, abs=1e-3)
 
 
+def test_a_rotor_out_land_now_crosses_a_gap_in_its_envelope_at_the_limit():
+    """Where its configuration has no level margin (here 25 m/s, and the speeds nearer it than 0
+    or 50 m/s) a rotor-out land-now slows at the limit, elsewhere at the planned share of it:
+    hexa_vp without rotor 1, slowing at the share through its gap at 10 m/s (a directional pole
+    at +0.11 1/s there), turned away and touched down at 10.8 m/s; crossing it at the limit, it
+    lands."""
+    speeds = jnp.array([0.0, 25.0, 50.0])
+    lo, hi = guidance.level_cells(speeds, np.array([[True, True, True], [True, False, True]]))
+    env = guidance.unlimited(speeds, 2)._replace(cell_lo=jnp.asarray(lo), cell_hi=jnp.asarray(hi))
+    gp = _params()._replace(mitigation_of_config=jnp.zeros(2, jnp.int32), envelope=env)
+    seg = int(np.flatnonzero(np.asarray(gp.mission.kind) == Kind.CRUISE)[0])
+    step = jax.jit(lambda gs, t: guidance.guidance_step(gp, gs, 0.0, 1000.0, gs.vx_cmd, 0.0, t, 0.1,
+                                                        jnp.int32(guidance.LAND_NOW), False, 1))
+    for v0, decel in ((45.0, guidance.BRAKE_FRACTION * 0.5), (30.0, 0.5)):
+        gs = guidance.initial_guidance(1000.0)._replace(seg=jnp.int32(seg), vx_cmd=jnp.float32(v0))
+        for k in range(10):
+            gs, ref = step(gs, 0.1 * k)
+        assert float(ref.vx) == pytest.approx(v0 - decel * 1.0, abs=1e-3)
+
+
 @pytest.mark.parametrize("config", [0, 1])
 def test_a_land_now_with_a_rotor_lost_descends_only_once_slow(config):
     """Flying a rotor-out configuration, a land-now from cruise holds its height until it is as
