@@ -242,10 +242,12 @@ def guidance_step(gp: GuidanceParams, gs: GuidanceState, x, h, vx, climb, t, dt,
     # losing a rotor in cruise (50 m/s) lost control slowing at 0.5 m/s^2. A gap in the envelope
     # (no level margin at the speed commanded) it crosses at the limit: hexa_vp without rotor 1,
     # slowing at 0.125 m/s^2 through its gap at 10 m/s (a directional pole at +0.11 1/s there),
-    # turned away and touched down at 10.8 m/s
-    braking = (mode == LAND_NOW) & (config != 0) & (speed_gap(gp.envelope, config, gs.vx_cmd) <= 0.0)
-    decel = jnp.where(braking, BRAKE_FRACTION * gp.accel, gp.accel)
-    land_rate = jnp.minimum(jnp.where(h > 10.0, gp.emergency_rate, gp.touchdown_rate), _stop_first(h, vx, decel))
+    # turned away and touched down at 10.8 m/s. Its sink is still planned on the share (the gap
+    # ends before the speed does): hexa_vrpm, sinking as if it slowed at the limit all the way
+    # from a gap at 20 m/s, 14 m up, touched down at 13.6 m/s
+    planned = jnp.where((mode == LAND_NOW) & (config != 0), BRAKE_FRACTION * gp.accel, gp.accel)
+    decel = jnp.where(speed_gap(gp.envelope, config, gs.vx_cmd) > 0.0, gp.accel, planned)
+    land_rate = jnp.minimum(jnp.where(h > 10.0, gp.emergency_rate, gp.touchdown_rate), _stop_first(h, vx, planned))
     land_rate = jnp.minimum(land_rate, jnp.maximum(down, gp.touchdown_rate))
     # with a rotor lost, a land-now descends only once it is as slow as the divert descends
     # (EnvelopeLimits.descent_speed): hexa_vrpm without rotor 1, slowing from 50 m/s in the

@@ -70,13 +70,19 @@ def test_a_rotor_out_land_now_crosses_a_gap_in_its_envelope_at_the_limit():
     env = guidance.unlimited(speeds, 2)._replace(cell_lo=jnp.asarray(lo), cell_hi=jnp.asarray(hi))
     gp = _params()._replace(mitigation_of_config=jnp.zeros(2, jnp.int32), envelope=env)
     seg = int(np.flatnonzero(np.asarray(gp.mission.kind) == Kind.CRUISE)[0])
-    step = jax.jit(lambda gs, t: guidance.guidance_step(gp, gs, 0.0, 1000.0, gs.vx_cmd, 0.0, t, 0.1,
-                                                        jnp.int32(guidance.LAND_NOW), False, 1))
+    step = jax.jit(lambda gs, t, h: guidance.guidance_step(gp, gs, 0.0, h, gs.vx_cmd, 0.0, t, 0.1,
+                                                           jnp.int32(guidance.LAND_NOW), False, 1))
     for v0, decel in ((45.0, guidance.BRAKE_FRACTION * 0.5), (30.0, 0.5)):
         gs = guidance.initial_guidance(1000.0)._replace(seg=jnp.int32(seg), vx_cmd=jnp.float32(v0))
         for k in range(10):
-            gs, ref = step(gs, 0.1 * k)
+            gs, ref = step(gs, 0.1 * k, 1000.0)
         assert float(ref.vx) == pytest.approx(v0 - decel * 1.0, abs=1e-3)
+    # 14 m up in the gap, it sinks as if it slowed at the share all the way: it reaches the ground
+    # as it stops (hexa_vrpm, sinking on the limit from its gap at 20 m/s, touched down at 13.6 m/s)
+    gs = guidance.initial_guidance(14.0)._replace(seg=jnp.int32(seg), vx_cmd=jnp.float32(30.0))
+    for k in range(10):
+        gs, ref = step(gs, 0.1 * k, 14.0)
+    assert float(ref.climb) == pytest.approx(-14.0 * guidance.BRAKE_FRACTION * 0.5 / 30.0, rel=0.02)
 
 
 @pytest.mark.parametrize("config", [0, 1])
