@@ -10,8 +10,9 @@ can pass the cutoff: _save_times). Every batch is committed to ``parts/`` before
 next one starts, so a resumed study replays finished batches from disk and redoes nothing.
 
 After a depth is flown, its discretisation bound is taken (det.refine); with ``[branching]
-refine`` the flagged children are replaced by their two halves, all halves of a round flown as
-one group of batches, until the bound meets the tolerance. A half flies from the latest state of
+refine`` the flagged and probed children are replaced by the three pieces of their window
+(det.tree.split_child), all pieces of a round flown as one group of batches, until the bound
+meets the tolerance. A piece flies from the latest state of
 its parent's trajectory at or before its onset (the parent's start, or a sibling's start state),
 so it needs no new saves from the parent; at depth 1 its metrics then also cover the nominal
 flight from that state to the onset, as a whole window's child covers the chunk (up to 1 s)
@@ -88,7 +89,7 @@ class Node:
     probability: float  # conditional on the parent path
     abs_probability: float  # per flight (times the sample's weight where parameters are sampled)
     child: Child | None = None  # the parent's planned child it flies (None for the root)
-    t_start: float | None = None  # [s] its flight starts here, before t_branch (refined halves)
+    t_start: float | None = None  # [s] its flight starts here, before t_branch (refined pieces)
     sample: int = 0  # parameter sample whose DET it belongs to
 
     @property
@@ -157,11 +158,12 @@ class _Done:
     decided_by: list[np.ndarray]  # per batch: rule texts
     exceedance: list[np.ndarray]  # per batch: relative exceedance of the deciding threshold
     start_at: dict[int, tuple[int, int]] = dataclasses.field(default_factory=dict)  # id: group, row
-    replaced: set[int] = dataclasses.field(default_factory=set)  # ids split into two halves
-    refine_pruned: list[float] = dataclasses.field(default_factory=list)  # halves below cutoff
+    replaced: set[int] = dataclasses.field(default_factory=set)  # ids split into three pieces
+    refine_pruned: list[float] = dataclasses.field(default_factory=list)  # pieces below cutoff
     bound: dict[int, np.ndarray] = dataclasses.field(default_factory=dict)  # depth: B_k
     rounds: dict[int, int] = dataclasses.field(default_factory=dict)  # depth: refinement rounds
     stopped: dict[int, str] = dataclasses.field(default_factory=dict)  # depth: why refinement stopped
+    probed: int = 0  # windows split by a probe (det.refine.probed), not for a flag
     n_flown: int = 0  # branches flown, replaced ones included
     flown_s: list[float] = dataclasses.field(default_factory=list)  # per batch: flight time [s]
     unflown: list[Node] = dataclasses.field(default_factory=list)  # planned children best-first left queued
@@ -496,23 +498,44 @@ def _class_mass(done: _Done, depth: int) -> np.ndarray:
 def _refine(
     ctx: Context, store: results.RunStore, depth: int, done: _Done, prog: Progress
 ) -> _Flown:
-    """Bound of ``depth`` (kept in ``done.bound``) and, with ``refine``, its rounds of halves."""
+    """Bound of ``depth`` (kept in ``done.bound``) and, with ``refine``, its rounds of pieces."""
     b, out, rnd = ctx.study.branching, [], 0
     while True:
         nodes, bound, flagged = _depth_bound(ctx, done, depth)
         done.bound[depth], done.rounds[depth] = bound, rnd
-        split = [nd for nd, f in zip(nodes, flagged) if f and nd.child.splits < b.refine_max_splits]
+        mass = _class_mass(done, depth)
+        met = refine.converged(bound, mass, b.refine_tolerance)
+        probe = [nd for nd, p, f in zip(nodes, _probed(ctx, done, nodes, mass), flagged) if p and not f]
+        split = [] if met else [nd for nd, f in zip(nodes, flagged) if f and nd.child.splits < b.refine_max_splits]
         stop = ("off" if not b.refine
-                else "refine_tolerance reached" if refine.converged(bound, _class_mass(done, depth), b.refine_tolerance)
+                else None if probe
+                else "refine_tolerance reached" if met
                 else "refine_max_splits reached" if not split else None)
         if stop:
             done.stopped[depth] = stop
             return out
         rnd += 1
-        halves, start = _halves(ctx, done, split)
-        if halves:  # else every half fell below the cutoff
-            prog.add_total(len(halves))
-            out += _fly_group(ctx, store, f"d{depth}_r{rnd:02d}", halves, start, done, prog)
+        done.probed += len(probe)
+        pieces, start = _pieces(ctx, done, split + probe)
+        if pieces:  # else every piece fell below the cutoff
+            prog.add_total(len(pieces))
+            out += _fly_group(ctx, store, f"d{depth}_r{rnd:02d}", pieces, start, done, prog)
+
+
+def _probed(ctx: Context, done: _Done, nodes: list[Node], class_mass: np.ndarray) -> np.ndarray:
+    """Which of ``nodes`` (a depth's kept branches) a probe splits (det.refine.probed; none
+    with ``refine_probe`` off)."""
+    if not ctx.study.branching.refine_probe:
+        return np.zeros(len(nodes), dtype=bool)
+    row = {nd.branch_id: i for i, nd in enumerate(done.nodes)}
+    outcome = np.concatenate(done.outcome)[[row[nd.branch_id] for nd in nodes]]
+    return refine.probed(
+        outcome.astype(np.int64),
+        np.array([nd.abs_probability for nd in nodes]),
+        np.array([nd.child.splits for nd in nodes]),
+        class_mass,
+        ctx.study.branching.refine_tolerance,
+    )
 
 
 def _depth_bound(ctx: Context, done: _Done, depth: int) -> tuple[list[Node], np.ndarray, np.ndarray]:
@@ -569,9 +592,9 @@ def _resolve(
     done.resolve["unresolved_probability"] = tables.unresolved_mass(done)
 
 
-def _halves(ctx: Context, done: _Done, split: list[Node]) -> tuple[list[Node], list[np.ndarray]]:
-    """Branches flying the two halves of each of ``split`` (which leave the tree), and their
-    start-state leaves: the latest state of the parent's trajectory at or before the half's
+def _pieces(ctx: Context, done: _Done, split: list[Node]) -> tuple[list[Node], list[np.ndarray]]:
+    """Branches flying the three pieces of each of ``split`` (which leave the tree), and their
+    start-state leaves: the latest state of the parent's trajectory at or before the piece's
     onset (the parent's own start, or the start of a branch of the same parent)."""
     f, cutoff = ctx.study.branching.onset_fraction, ctx.study.branching.probability_cutoff * ctx.weight
     row = {nd.branch_id: i for i, nd in enumerate(done.nodes)}
@@ -590,12 +613,12 @@ def _halves(ctx: Context, done: _Done, split: list[Node]) -> tuple[list[Node], l
             parent_plan, (modes, channel, rates) = done.plans[row[parent.branch_id]], _eligible(ctx, parent.path)
             hazards[parent.branch_id] = hazard(list(parent_plan.windows), modes, parent_plan.hazard, channel, rates)
         pts = points[parent.branch_id]
-        for half in split_child(hazards[parent.branch_id], nd.child, f):
-            if parent.abs_probability * half.probability < cutoff:
-                done.refine_pruned.append(parent.abs_probability * half.probability)
+        for piece in split_child(hazards[parent.branch_id], nd.child, f):
+            if parent.abs_probability * piece.probability < cutoff:
+                done.refine_pruned.append(parent.abs_probability * piece.probability)
                 continue
-            t0, source = pts[bisect.bisect_right(pts, (half.window.onset, math.inf)) - 1]
-            nodes.append(child_node(parent, half, next_id + len(nodes), t0))
+            t0, source = pts[bisect.bisect_right(pts, (piece.window.onset, math.inf)) - 1]
+            nodes.append(child_node(parent, piece, next_id + len(nodes), t0))
             refs.append(done.start_at[source])
         done.replaced.add(nd.branch_id)
     return nodes, _gather(done, refs)
@@ -680,7 +703,7 @@ def _fly(
 
 
 def _kept(done: _Done) -> _Done:
-    """The tree: ``done`` without the branches that refinement replaced by their halves."""
+    """The tree: ``done`` without the branches that refinement replaced by their pieces."""
     keep = np.array([nd.branch_id not in done.replaced for nd in done.nodes])
     cat = lambda parts: [np.concatenate(parts)[keep]]  # noqa: E731
     res = {k: np.concatenate([r[k] for r in done.res])[keep] for k in done.res[0]}

@@ -77,9 +77,10 @@ class BranchingSpec:
     probability_cutoff: float = 1e-12  # absolute probability per flight below which not simulated
     onset_fraction: float = 0.5  # where in an interval the fault starts (0.5 = midpoint)
     max_branches: int = 200_000  # guard: branches planned per depth at most (with resolve_to: flown in all)
-    refine: bool = False  # bisect the windows where the class changes (det.refine)
+    refine: bool = False  # split the windows where the class changes (det.refine)
     refine_tolerance: float = 0.05  # stop when each class's bound <= this x its probability
-    refine_max_splits: int = 6  # bisections of one window at most
+    refine_max_splits: int = 4  # splits in three of one window at most
+    refine_probe: bool = True  # with refine: split once the windows that could hide a worse class
     resolve_to: float | None = None  # fly best-first until unresolved mass per flight <= this (det.best_first)
     resolve_budget_s: float | None = None  # wall time [s] after which best-first stops (None: no limit)
 
@@ -271,6 +272,7 @@ _KEYS: dict[str, dict[str, tuple[str, Any]]] = {
         "refine": ("refine", _bool),
         "refine_tolerance": ("refine_tolerance", _float(0.0, 1.0, open_lo=True)),
         "refine_max_splits": ("refine_max_splits", _int(1, 30)),
+        "refine_probe": ("refine_probe", _bool),
         "resolve_to": ("resolve_to", _float(0.0, 1.0, open_lo=True, open_hi=True)),
         "resolve_budget_s": ("resolve_budget_s", _float(0.0, 1e8, open_lo=True)),
     },

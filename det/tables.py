@@ -95,6 +95,7 @@ def _manifest(
             "rounds_per_depth": {int(d): r for d, r in done.rounds.items()},
             "stopped_by": {int(d): r for d, r in done.stopped.items()},
             "replaced": len(done.replaced),
+            "probed": done.probed,
         },
         "branches_per_depth": {int(d): int(np.sum(depths == d)) for d in np.unique(depths)},
         "leaves_per_outcome": {
@@ -125,7 +126,7 @@ def _leaves(done: _Done) -> tuple[np.ndarray, float, float]:
 
 def pruned_mass(done: _Done) -> float:
     """Probability per flight of the children not flown: below the cutoff (planned children and
-    refined halves) and, best-first, those left queued."""
+    refined pieces) and, best-first, those left queued."""
     return math.fsum([nd.abs_probability * p.pruned for nd, p in zip(done.nodes, done.plans)
                       if p and nd.branch_id not in done.replaced]
                      + done.refine_pruned + [nd.abs_probability for nd in done.unflown])

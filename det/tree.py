@@ -16,10 +16,14 @@ of its window. The formula is :func:`window_probability`, the one place it is wr
 uniform planner, the adaptive refinement (:func:`split_child`, det.refine) and the
 rate-uncertainty re-weighting (det.uncertainty) call it.
 
-Refinement bisects a child's window [a, b) of parent window j into [a, c) and [c, b), c = (a+b)/2.
-Inside window j the rates are constant (multipliers included), so H(t) = H(a_j) + Lambda_j (t - a_j)
-and each half gets the same formula with its own start; the halves sum to the child (telescoping
-again).
+Refinement splits a child's window [a, b) of parent window j (onset o = a + f (b - a)) in three:
+a middle third [o - f L, o + (1 - f) L), L = (b - a) / 3, whose onset at fraction f is the
+child's own, and the two pieces either side of it (2 f L and 2 (1 - f) L long), each with its
+onset at f of it. The onset already flown stays in the grid: a class seen there is never split
+away (a bisection would put both new onsets elsewhere, and an island the old onset saw could
+fall between them). Inside window j the rates are constant (multipliers included), so
+H(t) = H(a_j) + Lambda_j (t - a_j) and each piece gets the same formula with its own start; the
+pieces sum to the child (telescoping again).
 
 Children of a branch (depth d+1) are planned with the same formula *conditional on the branch*,
 from its last fault onset t_d to the end of its exposure (the mission end, or its landing if
@@ -57,14 +61,14 @@ class Window:
 @dataclass(frozen=True)
 class Child:
     """A planned fault: ``mode`` in ``window``, inside window ``index`` of the parent's windows
-    (all of it, or a part of it after ``splits`` bisections), with its probability conditional
+    (all of it, or a part of it after ``splits`` splits in three), with its probability conditional
     on the parent path."""
 
     mode: FaultMode
     window: Window
     index: int  # position in the parent's window list (= the parent's save-state index)
     probability: float
-    splits: int = 0  # bisections of the parent's window that gave ``window``
+    splits: int = 0  # splits in three of the parent's window that gave ``window``
 
 
 @dataclass(frozen=True)
@@ -255,15 +259,17 @@ def further_fault(
     return -math.expm1(-hazard(windows, modes, multipliers, channel, rates).h_end)
 
 
-def split_child(hz: Hazard, child: Child, onset_fraction: float) -> tuple[Child, Child]:
-    """The two halves of ``child``'s window (module docstring), each with its onset at
-    ``onset_fraction`` of it and its probability from :func:`window_probability`."""
-    w, j = child.window, child.index
-    c = 0.5 * (w.a + w.b)
+def split_child(hz: Hazard, child: Child, onset_fraction: float) -> tuple[Child, Child, Child]:
+    """The three pieces of ``child``'s window (module docstring), the middle one keeping its
+    onset, each with its onset at ``onset_fraction`` of it and its probability from
+    :func:`window_probability`."""
+    w, j, f = child.window, child.index, onset_fraction
+    third = (w.b - w.a) / 3.0
+    cuts = (w.a, w.onset - f * third, w.onset + (1.0 - f) * third, w.b)
     m = hz.modes.index(child.mode)
-    halves = []
-    for a, b in ((w.a, c), (c, w.b)):
+    pieces = []
+    for a, b in zip(cuts[:-1], cuts[1:]):
         p = window_probability(hz.rate[j, m], hz.total[j], hz.at(j, a), b - a)
-        half = Window(w.phase, a, b, a + onset_fraction * (b - a))
-        halves.append(Child(child.mode, half, j, float(p), child.splits + 1))
-    return halves[0], halves[1]
+        onset = w.onset if len(pieces) == 1 else a + f * (b - a)
+        pieces.append(Child(child.mode, Window(w.phase, a, b, onset), j, float(p), child.splits + 1))
+    return pieces[0], pieces[1], pieces[2]

@@ -6,7 +6,7 @@ The plan is the engine's own (det.engine.plan on the nominal flight's windows), 
 hazard multiplier at 1 (the loads are known only once the branches fly). Depth 1 is then the
 count the engine flies; a deeper depth is at most its count were every branch above it to
 survive its fault (the engine plans children only of survivors), and refinement rounds add
-halves on top. A branch's steps run from its onset to the nominal mission's end: a branch that
+pieces on top. A branch's steps run from its onset to the nominal mission's end: a branch that
 lands off-plan flies fewer, a long divert more.
 
 The planned steps are thus an upper estimate (the flagship plans 26.2 M and flies 8.5 M: most

@@ -113,7 +113,8 @@ def grid_bound_table(summary: pd.DataFrame, manifest: dict) -> str:
         rows.append([Cell(c, css=f"o-{c}"), num(p), num(bound), ratio])
     ref = manifest.get("refine", {})
     how = (
-        f"refined: {ref.get('replaced', 0)} windows bisected, rounds per depth "
+        f"refined: {ref.get('replaced', 0)} windows split in three ({ref.get('probed', 0)} of them probes of "
+        f"windows that could hide a worse class), rounds per depth "
         f"{ref.get('rounds_per_depth', {})}, {manifest.get('n_flown', manifest['n_branches'])} "
         f"branches flown for {manifest['n_branches']} kept; stopped by depth: {ref.get('stopped_by', {})}"
         if ref.get("on")

@@ -65,7 +65,9 @@ class FakeSim:
         hazard_channels=(),
         drive_temp=(350.0, 370.0),
         load=(0.75, 1.0),
+        altitude=ALTITUDE,
     ):
+        self.altitude = altitude  # nominal (t [s], h [m]) knots a rotor-shaft break falls from
         self.hazard_channels = tuple(hazard_channels)
         self.drive_temp, self.load = drive_temp, load
         self._phases = list(phases)
@@ -114,7 +116,7 @@ class FakeSim:
             broke = on & (f.component == Component.RSHAFT) & (f.effect == Effect.SHAFT_BREAK)
             t_break = np.min(np.where(broke, f.onset, np.inf), axis=1)
             fell = np.isfinite(t_break)
-            h = np.interp(np.where(fell, t_break, 0.0), *zip(*ALTITUDE))  # [m]
+            h = np.interp(np.where(fell, t_break, 0.0), *zip(*self.altitude))  # [m]
             touchdown = np.where(fell, np.sqrt(2.0 * self.fall_accel * h), touchdown)
             drop = np.where(fell, h, drop)
             t_end = np.where(fell, t_break + np.sqrt(2.0 * h / self.fall_accel), t_end)

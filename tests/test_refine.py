@@ -46,13 +46,13 @@ def exposed(t: float) -> float:
     return min(t, 30.0) + min(max(t - 900.0, 0.0), 60.0)
 
 
-def exact(cls: str) -> float:
-    """P(class) per flight with the fault at its exact time: shaft breaks in the class's bands,
-    plus every motor failure for minor."""
+def exact(cls: str, bands: dict = BANDS) -> float:
+    """P(class) per flight with the fault at its exact time: shaft breaks in the class's bands
+    of onsets [s], plus every motor failure for minor."""
     def mass(a: float, b: float) -> float:
         return math.exp(-LAMBDA * exposed(a)) - math.exp(-LAMBDA * exposed(b))
 
-    p = sum(2 * RS / 3600 / LAMBDA * mass(a, b) for a, b in BANDS[cls])
+    p = sum(2 * RS / 3600 / LAMBDA * mass(a, b) for a, b in bands.get(cls, []))
     return p + (EM / 3600 / LAMBDA * (mass(0, 30) + mass(900, 960)) if cls == "minor" else 0.0)
 
 
@@ -75,7 +75,7 @@ def run(tmp_path, name, s, sim=None, **kw):
     return out, summary, json.loads((out / "manifest.json").read_text())
 
 
-def test_halves_of_a_window_sum_to_it_and_follow_the_onset_rule():
+def test_thirds_of_a_window_sum_to_it_keep_its_onset_and_follow_the_onset_rule():
     grid = mission_grid([Phase("takeoff", 0.0, 30.0), Phase("cruise", 30.0, 90.0)], 2, {}, 0.3)
     modes = [
         FaultMode("A", C.MOTOR, 0, E.NO_TORQUE, 3e-2),
@@ -83,17 +83,18 @@ def test_halves_of_a_window_sum_to_it_and_follow_the_onset_rule():
     ]
     plan = plan_children(grid, modes, 1.0, 0.0)
     hz = hazard(grid, modes)
-    child = plan.children[5]  # mode B in [30, 60)
-    left, right = split_child(hz, child, 0.3)
-    assert left.probability + right.probability == pytest.approx(child.probability, rel=1e-13)
-    assert (left.window.a, left.window.b, right.window.b) == (30.0, 45.0, 60.0)
-    assert left.window.onset == pytest.approx(34.5) and right.window.onset == pytest.approx(49.5)
-    lam = (3e-2 + 1e-2) / 3600  # both modes everywhere: B's share of the hazard in [45, 60)
+    child = plan.children[5]  # mode B in [30, 60), onset 39
+    left, mid, right = split_child(hz, child, 0.3)
+    assert left.probability + mid.probability + right.probability == pytest.approx(child.probability, rel=1e-13)
+    assert (left.window.a, left.window.b, mid.window.b, right.window.b) == pytest.approx((30.0, 36.0, 46.0, 60.0))
+    assert mid.window.onset == child.window.onset == pytest.approx(39.0)  # 0.3 of [36, 46)
+    assert left.window.onset == pytest.approx(31.8) and right.window.onset == pytest.approx(50.2)
+    lam = (3e-2 + 1e-2) / 3600  # both modes everywhere: B's share of the hazard in [46, 60)
     assert right.probability == pytest.approx(
-        0.25 * (math.exp(-lam * 45) - math.exp(-lam * 60)), rel=1e-12
+        0.25 * (math.exp(-lam * 46) - math.exp(-lam * 60)), rel=1e-12
     )
-    quarter, _ = split_child(hz, left, 0.3)
-    assert quarter.splits == 2 and quarter.window.b == 37.5 and quarter.index == child.index
+    first, _, _ = split_child(hz, left, 0.3)
+    assert first.splits == 2 and first.window.b == pytest.approx(31.2) and first.index == child.index
 
 
 def test_bound_is_the_mass_of_windows_next_to_another_class():
@@ -139,7 +140,8 @@ def test_refined_run_gives_the_fine_grid_answer_with_fewer_branches(tmp_path):
     total = math.fsum(b.leaf_probability) + man["pruned_probability"]
     assert total == pytest.approx(1.0, abs=1e-14)
     motor = b.fault_path.map(lambda p: p[0].startswith("motor1") if len(p) else False)
-    assert motor.sum() == 4  # a mode whose class never changes is not refined
+    assert motor.sum() == 12  # a mode whose class never changes is probed once, not refined
+    assert man["refine"]["probed"] == 4
     assert man["refine"]["replaced"] > 0 and man["n_branches"] == len(b)
     assert man["refine"]["stopped_by"] == {"1": "refine_tolerance reached"}
     # the refined windows of each mode still tile take-off and landing exactly
@@ -151,10 +153,42 @@ def test_refined_run_gives_the_fine_grid_answer_with_fewer_branches(tmp_path):
         assert gaps.sum() == 1  # only between take-off and landing
     html = sections.headline(load_run(out))[2]
     assert f"{ref.at['critical', 'discretisation_bound']:.3e}" in html
-    assert f"refined: {man['refine']['replaced']} windows bisected" in html
+    assert f"refined: {man['refine']['replaced']} windows split in three" in html
     # rate uncertainty rebuilds every refined branch's probability from the run folder
     leaf, pruned, _ = leaf_probabilities(load_tree(out), np.zeros((1, 3)))
     assert leaf[:, 0] == pytest.approx(b.sort_values("branch_id").leaf_probability, rel=1e-12)
+
+
+# a hop in the take-off: hover at 2 m, up to 20 m between 3 and 7 s, back down; landing at 2 m.
+# Its one take-off onset (15 s) and the landing's (930 s) see 2 m: minor, like every neighbour.
+HOP = ((0.0, 2.0), (3.0, 2.0), (4.0, 20.0), (6.0, 20.0), (7.0, 2.0), (30.0, 2.0), (120.0, 300.0),
+       (800.0, 300.0), (900.0, 2.0), (960.0, 2.0))
+HOP_BANDS = {  # onsets [s] by class: above 9 m catastrophic, 4-9 m critical (ramps of 18 m/s)
+    "minor": [(0.0, 3 + 2 / 18), (6 + 16 / 18, 30.0), (900.0, 960.0)],
+    "critical": [(3 + 2 / 18, 3 + 7 / 18), (6 + 11 / 18, 6 + 16 / 18)],
+    "catastrophic": [(3 + 7 / 18, 6 + 11 / 18)],
+}
+
+
+def test_a_probe_finds_a_worse_class_inside_a_window_whose_neighbours_agree(tmp_path):
+    """A shaft break is catastrophic for 3.2 s inside the take-off's one window, which ends minor
+    like its onset: the bound cannot see it (0 catastrophic, bound 0). Probing splits every
+    window that could hide a worse class, the piece with its onset at 5 s sees the hop, and
+    refinement brackets the exact class probabilities."""
+    sim = lambda: FakeSim(phases=HEIGHT_PHASES, fall_accel=FALL_ACCEL, altitude=HOP)
+    kw = dict(probability_cutoff=0.0, refine=True, refine_tolerance=0.05, refine_max_splits=8)
+    _, blind, man = run(tmp_path, "blind", study(1, refine_probe=False, **kw), sim=sim())
+    assert blind.at["catastrophic", "probability_per_flight"] == 0.0 < exact("catastrophic", HOP_BANDS)
+    assert blind["discretisation_bound"].sum() == 0 and man["refine"]["probed"] == 0
+    out, summary, man = run(tmp_path, "probed", study(1, **kw), sim=sim())
+    assert man["refine"]["probed"] == 6  # every window of three modes in two phases: all minor
+    for cls in HOP_BANDS:
+        p, bound = summary.loc[cls, ["probability_per_flight", "discretisation_bound"]]
+        assert abs(p - exact(cls, HOP_BANDS)) <= bound, cls
+    p, bound = summary.loc["catastrophic", ["probability_per_flight", "discretisation_bound"]]
+    assert p > 0.9 * exact("catastrophic", HOP_BANDS) and bound <= 0.05 * p
+    b = pq.read_table(out / "branches.parquet").to_pandas()
+    assert math.fsum(b.leaf_probability) == pytest.approx(1.0, abs=1e-14)
 
 
 def test_refined_depth2_resume_equals_a_clean_run(tmp_path):
@@ -194,9 +228,9 @@ def test_bad_refine_settings_name_the_file_line_and_key(line, key):
 @pytest.mark.slow
 def test_refined_takeoff_on_the_real_quadrotor_matches_the_fine_grid(leg2, tmp_path):
     """quad_electric on ndarc:leg2, a rotor-shaft break in the 35 s vertical take-off: the higher
-    it breaks, the harder the touchdown (divert, then gear limit, then crash). Halves restarted
+    it breaks, the harder the touchdown (divert, then gear limit, then crash). Pieces restarted
     from earlier states of the nominal flight end exactly like the uniform grid's branches with
-    the same onsets (measured: 5 min on 2 shared cores, most of it the nominal flights)."""
+    the same onsets (4 windows split twice in three: the 36-window grid's) (measured: 5 min on 2 shared cores, most of it the nominal flights)."""
     takeoff = frozenset({"takeoff"})
     modes = [FaultMode("RS-SB-1", C.RSHAFT, 0, E.SHAFT_BREAK, 1e-5, phases=takeoff)]
 
@@ -212,13 +246,13 @@ def test_refined_takeoff_on_the_real_quadrotor_matches_the_fine_grid(leg2, tmp_p
         man = json.loads((out / "manifest.json").read_text())
         return b[b.depth == 1].sort_values("t_branch"), man
 
-    fine, fine_man = fly("fine", 16)
+    fine, fine_man = fly("fine", 36)
     ref, man = fly("refined", 4, refine=True, refine_tolerance=0.05, refine_max_splits=2)
     severity = fine.outcome.map({o.name.lower(): int(o) for o in Outcome}).to_numpy()
     assert np.all(np.diff(severity) >= 0) and len(set(severity)) == 3  # height decides
     assert man["n_branches"] < fine_man["n_branches"] and man["refine"]["replaced"] > 0
     f, r = (d.set_index(d.t_branch.round(9)) for d in (fine, ref))
-    common = r.index.intersection(f.index)  # halves of halves of halves: the fine grid's windows
+    common = r.index.intersection(f.index)  # thirds of thirds: the fine grid's windows
     assert len(common) >= 5 and (f.loc[common].outcome == r.loc[common].outcome).all()
     assert np.allclose(f.loc[common].touchdown_speed, r.loc[common].touchdown_speed, rtol=1e-6)
     for cls in ("major", "critical", "catastrophic"):
@@ -228,7 +262,7 @@ def test_refined_takeoff_on_the_real_quadrotor_matches_the_fine_grid(leg2, tmp_p
         assert bound == pytest.approx(fine_man["discretisation_bound"][cls], rel=1e-9), cls
 
 
-def test_halves_below_the_cutoff_are_pruned_and_still_accounted_for(tmp_path):
+def test_pieces_below_the_cutoff_are_pruned_and_still_accounted_for(tmp_path):
     s = study(2, probability_cutoff=2e-9, refine=True, refine_tolerance=0.01, refine_max_splits=6)
     out, summary, man = run(tmp_path, "cut", s)
     b = pq.read_table(out / "branches.parquet").to_pandas()
@@ -240,9 +274,9 @@ def test_halves_below_the_cutoff_are_pruned_and_still_accounted_for(tmp_path):
     assert summary.at["pruned", "probability_per_flight"] == man["pruned_probability"]
 
 
-def test_refined_halves_keep_the_parents_hazard_multipliers(tmp_path):
+def test_refined_pieces_keep_the_parents_hazard_multipliers(tmp_path):
     """A hot motor (winding Arrhenius mode, 380 K against its 350 K reference) competes with the
-    shaft breaks: the halves are planned with its multiplier, the leaves still sum to one, and
+    shaft breaks: the pieces are planned with its multiplier, the leaves still sum to one, and
     the rate re-weighting of det.uncertainty rebuilds every refined probability."""
     from fault_catalog.hazard import Hazard
     from sim_jax import hazard as hz
@@ -269,7 +303,7 @@ def test_refined_halves_keep_the_parents_hazard_multipliers(tmp_path):
 def test_refinement_with_sampled_parameters_refines_each_samples_tree(tmp_path):
     """Refinement in a hybrid DET: four wind samples (Latin hypercube of U(0, 10) m/s, two of them
     at or above the fake simulator's 5 m/s, where its motor loss turns catastrophic), each with
-    its own tree of height-decided shaft breaks. The halves fly their parent's sample, every
+    its own tree of height-decided shaft breaks. The pieces fly their parent's sample, every
     sample's refined windows still tile take-off and landing, the leaves sum to one, and the mean
     class probabilities converge to the exact ones (half the motor losses moved from minor to
     catastrophic) within their bound."""
@@ -302,4 +336,6 @@ def test_refinement_with_sampled_parameters_refines_each_samples_tree(tmp_path):
     _, plain, plain_man = run(tmp_path, "plain", dataclasses.replace(s, uncertainty=study(2).uncertainty))
     assert summary.at["critical", "probability_per_flight"] == pytest.approx(
         plain.at["critical", "probability_per_flight"], rel=1e-12)
-    assert man["n_flown"] == 4 * plain_man["n_flown"], (man["n_flown"], plain_man["n_flown"])
+    # probes are measured against the whole tree's classes: the windy samples' catastrophic
+    # motor losses leave fewer shaft-break windows that could hide it
+    assert man["n_flown"] < 4 * plain_man["n_flown"], (man["n_flown"], plain_man["n_flown"])
