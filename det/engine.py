@@ -12,7 +12,9 @@ next one starts, so a resumed study replays finished batches from disk and redoe
 After a depth is flown, its discretisation bound is taken (det.refine); with ``[branching]
 refine`` the flagged and probed children are replaced by the three pieces of their window
 (det.tree.split_child), all pieces of a round flown as one group of batches, until the bound
-meets the tolerance. A piece flies from the latest state of
+meets the tolerance. The middle piece keeps the onset of the branch it splits, and where it
+plans no children (and no hazard channel needs its own trace) that branch's flight too: it is
+not flown again (:func:`_copy_group`). A piece flies from the latest state of
 its parent's trajectory at or before its onset (the parent's start, or a sibling's start state),
 so it needs no new saves from the parent; at depth 1 its metrics then also cover the nominal
 flight from that state to the onset, as a whole window's child covers the chunk (up to 1 s)
@@ -164,6 +166,7 @@ class _Done:
     rounds: dict[int, int] = dataclasses.field(default_factory=dict)  # depth: refinement rounds
     stopped: dict[int, str] = dataclasses.field(default_factory=dict)  # depth: why refinement stopped
     probed: int = 0  # windows split by a probe (det.refine.probed), not for a flag
+    reused: int = 0  # middle pieces that kept the flight of the branch they split (not flown again)
     n_flown: int = 0  # branches flown, replaced ones included
     flown_s: list[float] = dataclasses.field(default_factory=list)  # per batch: flight time [s]
     unflown: list[Node] = dataclasses.field(default_factory=list)  # planned children best-first left queued
@@ -516,7 +519,8 @@ def _refine(
             return out
         rnd += 1
         done.probed += len(probe)
-        pieces, start = _pieces(ctx, done, split + probe)
+        pieces, start, same = _pieces(ctx, done, split + probe)
+        _copy_group(ctx, done, same)
         if pieces:  # else every piece fell below the cutoff
             prog.add_total(len(pieces))
             out += _fly_group(ctx, store, f"d{depth}_r{rnd:02d}", pieces, start, done, prog)
@@ -592,10 +596,12 @@ def _resolve(
     done.resolve["unresolved_probability"] = tables.unresolved_mass(done)
 
 
-def _pieces(ctx: Context, done: _Done, split: list[Node]) -> tuple[list[Node], list[np.ndarray]]:
+def _pieces(ctx: Context, done: _Done, split: list[Node]) -> tuple[list[Node], list[np.ndarray], list[tuple[Node, int]]]:
     """Branches flying the three pieces of each of ``split`` (which leave the tree), and their
     start-state leaves: the latest state of the parent's trajectory at or before the piece's
-    onset (the parent's own start, or the start of a branch of the same parent)."""
+    onset (the parent's own start, or the start of a branch of the same parent). A middle
+    piece whose flight is the split branch's own (:func:`_same_flight`) is not among them: it
+    comes back as (branch, id of the split branch) in the third list."""
     f, cutoff = ctx.study.branching.onset_fraction, ctx.study.branching.probability_cutoff * ctx.weight
     row = {nd.branch_id: i for i, nd in enumerate(done.nodes)}
     points: dict[int, list[tuple[float, int]]] = {}  # parent id: sorted (t0 [s], branch id)
@@ -605,7 +611,8 @@ def _pieces(ctx: Context, done: _Done, split: list[Node]) -> tuple[list[Node], l
     for pid, pts in points.items():
         pts.append((done.nodes[row[pid]].t0, pid))
         pts.sort()
-    hazards, nodes, refs = {}, [], []
+    hazards, nodes, refs, same = {}, [], [], []
+    flown = (_all_results(done), np.concatenate(done.outcome))
     next_id = max(row) + 1
     for nd in split:
         parent = done.nodes[row[nd.parent_id]]
@@ -613,15 +620,61 @@ def _pieces(ctx: Context, done: _Done, split: list[Node]) -> tuple[list[Node], l
             parent_plan, (modes, channel, rates) = done.plans[row[parent.branch_id]], _eligible(ctx, parent.path)
             hazards[parent.branch_id] = hazard(list(parent_plan.windows), modes, parent_plan.hazard, channel, rates)
         pts = points[parent.branch_id]
-        for piece in split_child(hazards[parent.branch_id], nd.child, f):
+        for k, piece in enumerate(split_child(hazards[parent.branch_id], nd.child, f)):
             if parent.abs_probability * piece.probability < cutoff:
                 done.refine_pruned.append(parent.abs_probability * piece.probability)
                 continue
+            branch_id = next_id + len(nodes) + len(same)
+            if k == 1 and _same_flight(ctx, *flown, row[nd.branch_id], child_node(parent, piece, branch_id, nd.t0)):
+                same.append((child_node(parent, piece, branch_id, nd.t0), nd.branch_id))
+                continue
             t0, source = pts[bisect.bisect_right(pts, (piece.window.onset, math.inf)) - 1]
-            nodes.append(child_node(parent, piece, next_id + len(nodes), t0))
+            nodes.append(child_node(parent, piece, branch_id, t0))
             refs.append(done.start_at[source])
         done.replaced.add(nd.branch_id)
-    return nodes, _gather(done, refs)
+    return nodes, _gather(done, refs), same
+
+
+def _all_results(done: _Done) -> dict[str, np.ndarray]:
+    """The simulator results (det.results.result_arrays) of every branch flown, rows aligned
+    with ``done.nodes``."""
+    return {k: np.concatenate([r[k] for r in done.res]) for k in done.res[0]}
+
+
+def _same_flight(ctx: Context, res: dict[str, np.ndarray], outcome: np.ndarray, row: int, middle: Node) -> bool:
+    """Whether ``middle``, the middle third of the branch in row ``row`` of ``res`` and
+    ``outcome`` (:func:`_all_results`; its onset and start state), needs no flight of its own:
+    it flies as that branch did, and plans no children whose start states that flight did not
+    save. Only without hazard channels, whose window multipliers the flight's hazard trace
+    would have to give again for the middle's windows."""
+    if ctx.channels:
+        return False
+    p = plan(ctx, middle, int(outcome[row]), float(res["t_end"][row]), res["hazard_multiplier"][row])
+    return p is None or not p.children
+
+
+def _copy_group(ctx: Context, done: _Done, same: list[tuple[Node, int]]) -> None:
+    """Add the middle pieces ``same`` (branch, id of the branch whose flight it is) to ``done``
+    with that flight's results, classified and planned as any branch; nothing is flown."""
+    if not same:
+        return
+    row = {nd.branch_id: i for i, nd in enumerate(done.nodes)}
+    nodes = [nd for nd, _ in same]
+    rows = np.array([row[source] for _, source in same], dtype=np.int64)
+    res = {k: v[rows] for k, v in _all_results(done).items()}
+    res["branch_id"] = np.array([nd.branch_id for nd in nodes], dtype=np.int64)
+    cls = _classify(nodes, res, ctx)
+    finished = list(zip(nodes, cls.outcome, res["t_end"], res["hazard_multiplier"]))
+    done.nodes += nodes
+    done.res.append(res)
+    done.plans += [plan(ctx, *f) for f in finished]
+    done.truncated += [truncated(ctx, *f) for f in finished]
+    done.outcome.append(cls.outcome)
+    done.decided_by.append(cls.decided_by)
+    done.exceedance.append(cls.exceedance)
+    done.flown_s.append(0.0)
+    done.start_at.update({nd.branch_id: done.start_at[source] for nd, source in same})
+    done.reused += len(nodes)
 
 
 def _gather(done: _Done, refs: list[tuple[int, int]]) -> list[np.ndarray]:

@@ -96,6 +96,7 @@ def _manifest(
             "stopped_by": {int(d): r for d, r in done.stopped.items()},
             "replaced": len(done.replaced),
             "probed": done.probed,
+            "reused": done.reused,
         },
         "branches_per_depth": {int(d): int(np.sum(depths == d)) for d in np.unique(depths)},
         "leaves_per_outcome": {

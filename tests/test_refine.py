@@ -124,11 +124,15 @@ def test_bound_covers_the_exact_class_probabilities(tmp_path):
 def test_refined_run_gives_the_fine_grid_answer_with_fewer_branches(tmp_path):
     tol = 0.25
     _, fine, fine_man = run(tmp_path, "fine", study(128, probability_cutoff=0.0))
+    sim = FakeSim(phases=HEIGHT_PHASES, fall_accel=FALL_ACCEL)
     out, ref, man = run(
         tmp_path,
         "refined",
         study(2, probability_cutoff=0.0, refine=True, refine_tolerance=tol, refine_max_splits=6),
+        sim=sim,
     )
+    recorded = len(list((out / "timeseries").glob("*.parquet")))  # the worst ones, flown again
+    assert sum(sim.batch_sizes) == man["n_flown"] + recorded
     print(f"branches flown: refined {man['n_flown']}, uniform fine {fine_man['n_flown']}")
     assert man["n_flown"] < fine_man["n_flown"] / 3
     for cls in BANDS:
@@ -142,6 +146,9 @@ def test_refined_run_gives_the_fine_grid_answer_with_fewer_branches(tmp_path):
     motor = b.fault_path.map(lambda p: p[0].startswith("motor1") if len(p) else False)
     assert motor.sum() == 12  # a mode whose class never changes is probed once, not refined
     assert man["refine"]["probed"] == 4
+    # every middle third keeps the flight of the window it splits (max_depth 1: no children)
+    assert man["refine"]["reused"] == man["refine"]["replaced"] > 0
+    assert man["n_flown"] + man["refine"]["reused"] == man["n_branches"] + man["refine"]["replaced"]
     assert man["refine"]["replaced"] > 0 and man["n_branches"] == len(b)
     assert man["refine"]["stopped_by"] == {"1": "refine_tolerance reached"}
     # the refined windows of each mode still tile take-off and landing exactly
@@ -292,6 +299,7 @@ def test_refined_pieces_keep_the_parents_hazard_multipliers(tmp_path):
     man = json.loads((out / "manifest.json").read_text())
     b = pq.read_table(out / "branches.parquet").to_pandas().sort_values("branch_id")
     assert man["n_flown"] > man["n_branches"]  # windows were split
+    assert man["refine"]["reused"] == 0  # the hot motor's multipliers need the middle thirds' own flights
     g = math.exp(1.0 / hz.BOLTZMANN_EV * (1.0 / 350.0 - 1.0 / 380.0))
     exp = pq.read_table(out / "exposure.parquet").to_pandas()
     assert np.allclose(np.stack(exp.hazard_multiplier[exp.branch_id == 0]), g, rtol=1e-9)
