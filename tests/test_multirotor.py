@@ -60,6 +60,26 @@ def test_rotor_out_strategies_follow_the_layout():
     assert all(d.off in ((d.lost,), (d.lost, opposite(d.lost, 6))) for d in build.designs(registry.spec("hexa_vp"))[1:])
 
 
+def test_a_configuration_that_trims_only_up_to_a_speed_flies_below_it():
+    """hexa_vrpm_ppnnpn without rotor 6 trims (yaw given up slower than 40 m/s) up to 40 m/s; at
+    50 m/s every strategy brakes rotor 4 past its drive's torque. Its design flies the 40 m/s
+    trim and gains faster than that, the envelope has no level margin there ("trim"), and the
+    guidance's top speed is 40 m/s. A vehicle whose every configuration trims everywhere is
+    designed as before (trimmed all True)."""
+    s = registry.spec("hexa_vrpm_ppnnpn")
+    d = build.designs(s)[6]
+    assert d.strategy == "yaw given up" and d.trimmed == (True,) * 5 + (False,) * 2
+    assert d.label.endswith("trimmed up to 40 m/s")
+    for j in (5, 6):
+        assert d.points[j].speed == build.designs(s)[0].points[j].speed  # on the schedule's speeds
+        assert np.array_equal(d.points[j].controls, d.points[4].controls) and d.gains[j] is d.gains[4]
+        assert d.climb_gains[j] is d.climb_gains[4]
+    env = build.envelopes(s)[6]
+    assert env.level_limit[5:] == ("trim", "trim") and env.level[4]
+    assert build.envelope_limits(s).speed_max[6] == pytest.approx(d.points[4].speed)
+    assert all(all(x.trimmed) for x in build.designs(registry.spec("octo_vrpm")))
+
+
 def test_a_lost_vrpm_rotor_windmills_in_forward_flight():
     """Undriven, a fixed-pitch rotor finds the speed of zero shaft torque: stopped in hover,
     windmilling in cruise (the design keeps it as a state)."""

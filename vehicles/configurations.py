@@ -18,6 +18,14 @@ are tried in order (McKay, Niemiec, Gandhi 2018; Du, Quan, Cai 2015; Mueller, D'
    directional mode unstable in forward flight (the envelope's "stability" margin);
 4. ``untrimmable``: none of these trims with every command in range: the intact gains fly on.
 
+Each strategy is first tried at every scheduled speed. Where none trims at all of them, they
+are tried again in the same order for the speeds they can fly (Design.trimmed): hover must
+trim, and a speed none can fly borrows the trim and gains of the fastest flyable speed below
+it, which the envelope marks as without level margin (vehicles.envelope), so the divert and
+land-now keep below it. McKay, Niemiec and Gandhi find configurations that hold in hover and
+not at every forward speed; hexa_vrpm_ppnnpn without rotor 6 trims up to 40 m/s and at 50 m/s
+only by braking rotor 4 with 1.35 x its drive's torque.
+
 A lost variable-RPM rotor is not stopped in the design: undriven, it freewheels, windmilling in
 forward flight with real thrust (about the others' at cruise), so its trim speed is found from
 "no shaft torque" and its speed stays a state of the design model (sim_jax.trim).
@@ -98,14 +106,17 @@ class Design:
     climb_points: tuple[tuple[TrimPoint, ...], ...] = ()  # (speed, climb) trims flown by the gains below
     climb_gains: tuple[tuple[np.ndarray, ...], ...] = ()  # (speed, climb) LQI gains (n_u, n_x + 4)
     yaw_kept: tuple[bool, ...] = ()  # at each scheduled speed: heading and yaw rate regulated (every axis)
+    trimmed: tuple[bool, ...] = ()  # at each scheduled speed: trimmed there (else a slower speed's; empty: all)
 
     @property
     def label(self) -> str:
         if self.lost is None:
             return "intact"
-        given_up = [f"{tp.speed:.0f}" for tp, kept in zip(self.points, self.yaw_kept) if not kept]
-        where = f" at {', '.join(given_up)} m/s" if 0 < len(given_up) < len(self.points) else ""
-        return f"rotor {self.lost + 1} lost: {self.strategy}{where}"
+        flown = [tp.speed for tp, ok in zip(self.points, self.trimmed or (True,) * len(self.points)) if ok]
+        given_up = [f"{tp.speed:.0f}" for tp, kept in zip(self.points, self.yaw_kept) if not kept and tp.speed in flown]
+        where = f" at {', '.join(given_up)} m/s" if 0 < len(given_up) < len(flown) else ""
+        up_to = f", trimmed up to {flown[-1]:.0f} m/s" if len(flown) < len(self.points) else ""
+        return f"rotor {self.lost + 1} lost: {self.strategy}{where}{up_to}"
 
 
 class AllocationPoint(NamedTuple):
@@ -295,15 +306,16 @@ def _climbing(ctx: _Problem, tp0: TrimPoint, st: TrimSetup, k0: np.ndarray, yaw:
 
 
 def _attempt(ctx: _Problem, lost: int | None, strategy: str, off: tuple[int, ...], yaw: bool, nominal,
-             image: tuple["Design", np.ndarray] | None = None) -> Design | None:
+             image: tuple["Design", np.ndarray] | None = None, partial: bool = False) -> Design | None:
     """The design of one strategy, or None where a trim or its closed loop fails. yaw False: yaw
     given up where the trim with every axis is not flyable, speed by speed. With `image` (a
     design, the rotors' mirror partners) every trim starts from the mirror image of that
     design's, yaw kept where the image keeps it, and the attempt fails unless each level trim
-    is that image (MIRROR_TOLERANCE)."""
+    is that image (MIRROR_TOLERANCE). With `partial`, only hover must trim: a speed that does
+    not borrows the last flyable one's trim and gains (module docstring)."""
     cfg, pp, base, rho, speeds = ctx.cfg, ctx.pp, ctx.base, ctx.rho, ctx.speeds
     n_r = len(base.on)
-    points, gains, poles, alloc, setups, c_points, c_gains, kept = [], [], [], [], [], [], [], []
+    points, gains, poles, alloc, setups, c_points, c_gains, kept, trimmed = [], [], [], [], [], [], [], [], []
     for j, v in enumerate(speeds):
         ref = nominal[j] if nominal is not None else None
         held = ref.controls if ref is not None else np.zeros(np.shape(base.mixer)[1])
@@ -319,7 +331,7 @@ def _attempt(ctx: _Problem, lost: int | None, strategy: str, off: tuple[int, ...
                 guess[lost] = ref.controls[lost]
             # the allocation continued in small speed steps: from a trim a whole schedule step
             # away, the first Newton steps may carry the redundant rotors to another optimum
-            for w in np.linspace(speeds[j - 1], v, CONTINUATION_STEPS + 1)[1:-1]:
+            for w in np.linspace(flown_speed, v, CONTINUATION_STEPS * (j - flown_j) + 1)[1:-1]:
                 guess = guess_from(trim_level(cfg, pp, st, rho, float(w), guess, tolerance=CONTINUATION_TOLERANCE))
         elif ref is not None:
             guess = guess_from(ref)
@@ -331,9 +343,14 @@ def _attempt(ctx: _Problem, lost: int | None, strategy: str, off: tuple[int, ...
         found = _trim_and_gain(ctx, every_axis, _setup(base, n_r, off, every_axis, held, lost), v, guess)
         if found is None and not yaw and image is None:  # yaw given up here
             every_axis, found = False, _trim_and_gain(ctx, False, _setup(base, n_r, off, False, held, lost), v, guess)
-        if found is None:
+        if found is None and partial and points:  # fly the last flyable speed's trim and gains
+            tp, flyable, every_axis, st = points[-1]._replace(speed=v), (gains[-1], poles[-1]), kept[-1], setups[-1]
+        elif found is None:
             return None
-        tp, st, flyable = found
+        else:
+            tp, st, flyable = found
+            flown_speed, flown_j = v, j
+        trimmed.append(found is not None)
         if image is not None and np.max(np.abs(guess_from(tp) - guess)) > MIRROR_TOLERANCE:
             return None
         points.append(tp)
@@ -343,13 +360,16 @@ def _attempt(ctx: _Problem, lost: int | None, strategy: str, off: tuple[int, ...
         setups.append(st)
         kept.append(every_axis)
     for j, (tp, st, k) in enumerate(zip(points, setups, gains)):
+        if not trimmed[j]:  # the climb cells of the speed it borrows from
+            c_points.append(c_points[-1]), c_gains.append(c_gains[-1])
+            continue
         starts = None if image is None else {c: _mirrored(cell, image[1]) for c, cell in
                                              enumerate(image[0].climb_points[j]) if cell.climb == ctx.climbs[c]}
         cp, cg = _climbing(ctx, tp, st, k, kept[j], starts)
         c_points.append(tuple(cp))
         c_gains.append(tuple(cg))
     return Design(lost, strategy, off, tuple(points), tuple(gains), tuple(poles), tuple(alloc), tuple(setups),
-                  ctx.climbs, tuple(c_points), tuple(c_gains), tuple(kept))
+                  ctx.climbs, tuple(c_points), tuple(c_gains), tuple(kept), tuple(trimmed))
 
 
 def _trim_and_gain(ctx: _Problem, yaw: bool, st: TrimSetup, v: float, guess) -> tuple | None:
@@ -398,16 +418,17 @@ def design_all(cfg, pp, base: TrimSetup, rho: float, speeds: tuple[float, ...], 
 
 def _search(ctx: _Problem, intact: Design, i: int) -> Design:
     """Rotor i lost: the first strategy (module docstring) that trims and stabilises at every
-    scheduled speed."""
+    scheduled speed, else the first at the speeds it can fly, hover among them."""
     n_r = len(ctx.base.on)
     pair = (i, opposite(i, n_r))
     tries = (("rotor out", (i,), True), ("opposite off", pair, True), ("yaw given up", (i,), False),
              ("yaw given up", pair, False))
     if ctx.base.rpm is None:  # a collective-pitch rotor has no speed command to switch it off with
         tries = tuple(t for t in tries if len(t[1]) == 1)
-    for strategy, off, yaw in tries:
-        found = _attempt(ctx, i, strategy, off, yaw, intact.points)
-        if found is not None:
-            return found
+    for partial in (False, True):
+        for strategy, off, yaw in tries:
+            found = _attempt(ctx, i, strategy, off, yaw, intact.points, partial=partial)
+            if found is not None:
+                return found
     return _untrimmable(intact, i)
 

@@ -5,7 +5,8 @@ At every scheduled speed, the configuration's level trim (its design point) and 
 and descending at fractions of the mission's rates, searched outwards from level flight until
 the first one that fails, are each judged by its margins:
 
-1. ``trim``: the trim converges (force and moment residual below the design's tolerance);
+1. ``trim``: the trim converges (force and moment residual below the design's tolerance), and
+   the design found one it could fly there (vehicles.configurations.Design.trimmed);
 2. ``command``: every running rotor's command inside the middle 90 % of its range (the issue's
    margin; Vahana's allocation also keeps rotor thrust within ~1.4 x the hover average);
 3. ``torque``: every running rotor's shaft torque within 90 % of its drive's limit, both ways
@@ -184,8 +185,9 @@ def envelope(design, setups: tuple[TrimSetup, ...], cfg, pp, rho: float, cmd_ran
         none = ("no strategy",) * n
         return Envelope(speeds, np.zeros(n, bool), np.zeros(n), np.zeros(n), none, none, none)
     level, climb, descent, c_lim, d_lim, l_lim = [], [], [], [], [], []
-    for tp0, st, row, cells, yaw in zip(design.points, setups, design.climb_gains, design.climb_points,
-                                        design.yaw_kept):
+    trimmed = design.trimmed or (True,) * n
+    for tp0, st, row, cells, yaw, own in zip(design.points, setups, design.climb_gains, design.climb_points,
+                                             design.yaw_kept, trimmed):
         def judge_at(tp, st=st, row=row, yaw=yaw):
             return judge(tp, st, flown_gain(design.climbs, row, tp.climb), yaw, cmd_range, torque_limit, omega_nominal)
 
@@ -195,7 +197,7 @@ def envelope(design, setups: tuple[TrimSetup, ...], cfg, pp, rho: float, cmd_ran
             own = [tp for tp in cells if tp.climb == rate]
             return own[0] if own else trim_level(cfg, pp, st, rho, v, guess, climb=rate)
 
-        verdict = judge_at(tp0)
+        verdict = judge_at(tp0) if own else "trim"  # a borrowed trim is a slower speed's
         l_lim.append(verdict)
         level.append(verdict == "ok")
         if verdict != "ok":
