@@ -18,11 +18,10 @@ are tried in order (McKay, Niemiec, Gandhi 2018; Du, Quan, Cai 2015; Mueller, D'
    directional mode unstable in forward flight (the envelope's "stability" margin);
 4. ``untrimmable``: none of these trims with every command in range: the intact gains fly on.
 
-Each strategy is first tried at every scheduled speed. Where none trims at all of them, they
-are tried again in the same order for the speeds they can fly (Design.trimmed): hover must
-trim, and a speed none can fly borrows the trim and gains of the fastest flyable speed below
-it, which the envelope marks as without level margin (vehicles.envelope), so the divert and
-land-now keep below it. McKay, Niemiec and Gandhi find configurations that hold in hover and
+The first strategy that trims at every scheduled speed is taken. Where none does, the first
+that trims in hover is, for the speeds it can fly (Design.trimmed): a speed it cannot borrows
+the trim and gains of the fastest flyable speed below it, which the envelope marks as without
+level margin (vehicles.envelope), so the divert and land-now keep below it. McKay, Niemiec and Gandhi find configurations that hold in hover and
 not at every forward speed; hexa_vrpm_ppnnpn without rotor 6 trims up to 40 m/s and at 50 m/s
 only by braking rotor 4 with 1.35 x its drive's torque.
 
@@ -51,6 +50,7 @@ configuration (divert, or land now once yaw is lost) joins the fault's own in th
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -306,8 +306,17 @@ def _climbing(ctx: _Problem, tp0: TrimPoint, st: TrimSetup, k0: np.ndarray, yaw:
 
 
 def _attempt(ctx: _Problem, lost: int | None, strategy: str, off: tuple[int, ...], yaw: bool, nominal,
-             image: tuple["Design", np.ndarray] | None = None, partial: bool = False) -> Design | None:
-    """The design of one strategy, or None where a trim or its closed loop fails. yaw False: yaw
+             image: tuple["Design", np.ndarray] | None = None) -> Design | None:
+    """The design of one strategy at every scheduled speed (_level_design, then its climb axis:
+    _with_climbs), or None."""
+    level = _level_design(ctx, lost, strategy, off, yaw, nominal, image)
+    return None if level is None else _with_climbs(ctx, level, image)
+
+
+def _level_design(ctx: _Problem, lost: int | None, strategy: str, off: tuple[int, ...], yaw: bool, nominal,
+                  image: tuple["Design", np.ndarray] | None = None, partial: bool = False) -> Design | None:
+    """The level-flight schedule of one strategy (its climb axis left out), or None where a trim
+    or its closed loop fails. yaw False: yaw
     given up where the trim with every axis is not flyable, speed by speed. With `image` (a
     design, the rotors' mirror partners) every trim starts from the mirror image of that
     design's, yaw kept where the image keeps it, and the attempt fails unless each level trim
@@ -315,7 +324,7 @@ def _attempt(ctx: _Problem, lost: int | None, strategy: str, off: tuple[int, ...
     not borrows the last flyable one's trim and gains (module docstring)."""
     cfg, pp, base, rho, speeds = ctx.cfg, ctx.pp, ctx.base, ctx.rho, ctx.speeds
     n_r = len(base.on)
-    points, gains, poles, alloc, setups, c_points, c_gains, kept, trimmed = [], [], [], [], [], [], [], [], []
+    points, gains, poles, alloc, setups, kept, trimmed = [], [], [], [], [], [], []
     for j, v in enumerate(speeds):
         ref = nominal[j] if nominal is not None else None
         held = ref.controls if ref is not None else np.zeros(np.shape(base.mixer)[1])
@@ -359,17 +368,25 @@ def _attempt(ctx: _Problem, lost: int | None, strategy: str, off: tuple[int, ...
         alloc.append(allocation_point(tp, st, every_axis, ctx.torque_limit))
         setups.append(st)
         kept.append(every_axis)
-    for j, (tp, st, k) in enumerate(zip(points, setups, gains)):
-        if not trimmed[j]:  # the climb cells of the speed it borrows from
+    return Design(lost, strategy, off, tuple(points), tuple(gains), tuple(poles), tuple(alloc), tuple(setups),
+                  ctx.climbs, (), (), tuple(kept), tuple(trimmed))
+
+
+def _with_climbs(ctx: _Problem, d: Design, image: tuple["Design", np.ndarray] | None = None) -> Design:
+    """``d`` with its climb axis (_climbing) at every speed it trims at, a borrowed speed's
+    cells those of the speed it borrows from; with ``image``, each climb trim started from the
+    mirror image of that design's."""
+    c_points, c_gains = [], []
+    for j, (tp, st, k) in enumerate(zip(d.points, d.setups, d.gains)):
+        if not d.trimmed[j]:
             c_points.append(c_points[-1]), c_gains.append(c_gains[-1])
             continue
         starts = None if image is None else {c: _mirrored(cell, image[1]) for c, cell in
                                              enumerate(image[0].climb_points[j]) if cell.climb == ctx.climbs[c]}
-        cp, cg = _climbing(ctx, tp, st, k, kept[j], starts)
+        cp, cg = _climbing(ctx, tp, st, k, d.yaw_kept[j], starts)
         c_points.append(tuple(cp))
         c_gains.append(tuple(cg))
-    return Design(lost, strategy, off, tuple(points), tuple(gains), tuple(poles), tuple(alloc), tuple(setups),
-                  ctx.climbs, tuple(c_points), tuple(c_gains), tuple(kept), tuple(trimmed))
+    return dataclasses.replace(d, climb_points=tuple(c_points), climb_gains=tuple(c_gains))
 
 
 def _trim_and_gain(ctx: _Problem, yaw: bool, st: TrimSetup, v: float, guess) -> tuple | None:
@@ -418,17 +435,19 @@ def design_all(cfg, pp, base: TrimSetup, rho: float, speeds: tuple[float, ...], 
 
 def _search(ctx: _Problem, intact: Design, i: int) -> Design:
     """Rotor i lost: the first strategy (module docstring) that trims and stabilises at every
-    scheduled speed, else the first at the speeds it can fly, hover among them."""
+    scheduled speed, else the first at the speeds it can fly, hover among them. Each is tried
+    once: a strategy that fails at some speed goes on to the faster ones."""
     n_r = len(ctx.base.on)
     pair = (i, opposite(i, n_r))
     tries = (("rotor out", (i,), True), ("opposite off", pair, True), ("yaw given up", (i,), False),
              ("yaw given up", pair, False))
     if ctx.base.rpm is None:  # a collective-pitch rotor has no speed command to switch it off with
         tries = tuple(t for t in tries if len(t[1]) == 1)
-    for partial in (False, True):
-        for strategy, off, yaw in tries:
-            found = _attempt(ctx, i, strategy, off, yaw, intact.points, partial=partial)
-            if found is not None:
-                return found
-    return _untrimmable(intact, i)
+    fallback = None
+    for strategy, off, yaw in tries:
+        level = _level_design(ctx, i, strategy, off, yaw, intact.points, partial=True)
+        if level is not None and all(level.trimmed):
+            return _with_climbs(ctx, level)
+        fallback = fallback or level
+    return _untrimmable(intact, i) if fallback is None else _with_climbs(ctx, fallback)
 
