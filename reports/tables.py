@@ -114,7 +114,8 @@ def grid_bound_table(summary: pd.DataFrame, manifest: dict) -> str:
     ref = manifest.get("refine", {})
     how = (
         f"refined: {ref.get('replaced', 0)} windows split in three ({ref.get('probed', 0)} of them probes of "
-        f"windows that could hide a worse class), rounds per depth "
+        f"windows that could hide a worse class; {ref.get('reused', 0)} middle thirds kept the flight of the "
+        f"window they split), rounds per depth "
         f"{ref.get('rounds_per_depth', {})}, {manifest.get('n_flown', manifest['n_branches'])} "
         f"branches flown for {manifest['n_branches']} kept; stopped by depth: {ref.get('stopped_by', {})}"
         if ref.get("on")
