@@ -504,11 +504,11 @@ def _refine(
     """Bound of ``depth`` (kept in ``done.bound``) and, with ``refine``, its rounds of pieces."""
     b, out, rnd = ctx.study.branching, [], 0
     while True:
-        nodes, bound, flagged = _depth_bound(ctx, done, depth)
+        nodes, bound, flagged, outcome = _depth_bound(ctx, done, depth)
         done.bound[depth], done.rounds[depth] = bound, rnd
         mass = _class_mass(done, depth)
         met = refine.converged(bound, mass, b.refine_tolerance)
-        probe = [nd for nd, p, f in zip(nodes, _probed(ctx, done, nodes, mass), flagged) if p and not f]
+        probe = [nd for nd, p, f in zip(nodes, _probed(ctx, nodes, outcome, mass), flagged) if p and not f]
         split = [] if met else [nd for nd, f in zip(nodes, flagged) if f and nd.child.splits < b.refine_max_splits]
         stop = ("off" if not b.refine
                 else None if probe
@@ -519,22 +519,22 @@ def _refine(
             return out
         rnd += 1
         done.probed += len(probe)
-        pieces, start, same = _pieces(ctx, done, split + probe)
-        _copy_group(ctx, done, same)
+        flown = _all_results(done)
+        pieces, start, same = _pieces(ctx, done, split + probe, flown)
+        _copy_group(ctx, done, same, flown)
         if pieces:  # else every piece fell below the cutoff
             prog.add_total(len(pieces))
             out += _fly_group(ctx, store, f"d{depth}_r{rnd:02d}", pieces, start, done, prog)
 
 
-def _probed(ctx: Context, done: _Done, nodes: list[Node], class_mass: np.ndarray) -> np.ndarray:
-    """Which of ``nodes`` (a depth's kept branches) a probe splits (det.refine.probed; none
-    with ``refine_probe`` off)."""
-    if not ctx.study.branching.refine_probe:
+def _probed(ctx: Context, nodes: list[Node], outcome: np.ndarray, class_mass: np.ndarray) -> np.ndarray:
+    """Which of ``nodes`` (a depth's kept branches, their Outcome codes ``outcome``) a probe
+    splits (det.refine.probed; none without ``refine`` and ``refine_probe``)."""
+    b = ctx.study.branching
+    if not (b.refine and b.refine_probe):
         return np.zeros(len(nodes), dtype=bool)
-    row = {nd.branch_id: i for i, nd in enumerate(done.nodes)}
-    outcome = np.concatenate(done.outcome)[[row[nd.branch_id] for nd in nodes]]
     return refine.probed(
-        outcome.astype(np.int64),
+        outcome,
         np.array([nd.abs_probability for nd in nodes]),
         np.array([nd.child.splits for nd in nodes]),
         class_mass,
@@ -542,22 +542,23 @@ def _probed(ctx: Context, done: _Done, nodes: list[Node], class_mass: np.ndarray
     )
 
 
-def _depth_bound(ctx: Context, done: _Done, depth: int) -> tuple[list[Node], np.ndarray, np.ndarray]:
-    """The branches of ``depth`` the tree keeps, its discretisation bound per Outcome code and
-    which of them are flagged (det.refine.grid_bound)."""
+def _depth_bound(ctx: Context, done: _Done, depth: int) -> tuple[list[Node], np.ndarray, np.ndarray, np.ndarray]:
+    """The branches of ``depth`` the tree keeps, its discretisation bound per Outcome code,
+    which of them are flagged (det.refine.grid_bound) and their Outcome codes."""
     mode_index = {m.mode_id: i for i, m in enumerate(ctx.modes)}
     outcome = np.concatenate(done.outcome)
     rows = [i for i, nd in enumerate(done.nodes) if nd.depth == depth and nd.branch_id not in done.replaced]
     nodes = [done.nodes[i] for i in rows]
+    codes = outcome[rows].astype(np.int64)
     bound, flagged = refine.grid_bound(
         np.array([nd.parent_id for nd in nodes]),
         np.array([mode_index[nd.path[-1].mode_id] for nd in nodes]),
         np.array([nd.child.window.a for nd in nodes]),
         np.array([nd.child.window.b for nd in nodes]),
-        outcome[rows].astype(np.int64),
+        codes,
         np.array([nd.abs_probability for nd in nodes]),
     )
-    return nodes, bound, flagged
+    return nodes, bound, flagged, codes
 
 
 def _resolve(
@@ -596,12 +597,14 @@ def _resolve(
     done.resolve["unresolved_probability"] = tables.unresolved_mass(done)
 
 
-def _pieces(ctx: Context, done: _Done, split: list[Node]) -> tuple[list[Node], list[np.ndarray], list[tuple[Node, int]]]:
+def _pieces(ctx: Context, done: _Done, split: list[Node], flown: dict[str, np.ndarray]
+            ) -> tuple[list[Node], list[np.ndarray], list[tuple[Node, int]]]:
     """Branches flying the three pieces of each of ``split`` (which leave the tree), and their
     start-state leaves: the latest state of the parent's trajectory at or before the piece's
     onset (the parent's own start, or the start of a branch of the same parent). A middle
     piece whose flight is the split branch's own (:func:`_same_flight`) is not among them: it
-    comes back as (branch, id of the split branch) in the third list."""
+    comes back as (branch, id of the split branch) in the third list. ``flown``: the results
+    of ``done.nodes`` (:func:`_all_results`)."""
     f, cutoff = ctx.study.branching.onset_fraction, ctx.study.branching.probability_cutoff * ctx.weight
     row = {nd.branch_id: i for i, nd in enumerate(done.nodes)}
     points: dict[int, list[tuple[float, int]]] = {}  # parent id: sorted (t0 [s], branch id)
@@ -612,7 +615,7 @@ def _pieces(ctx: Context, done: _Done, split: list[Node]) -> tuple[list[Node], l
         pts.append((done.nodes[row[pid]].t0, pid))
         pts.sort()
     hazards, nodes, refs, same = {}, [], [], []
-    flown = (_all_results(done), np.concatenate(done.outcome))
+    outcome = np.concatenate(done.outcome)
     next_id = max(row) + 1
     for nd in split:
         parent = done.nodes[row[nd.parent_id]]
@@ -625,8 +628,9 @@ def _pieces(ctx: Context, done: _Done, split: list[Node]) -> tuple[list[Node], l
                 done.refine_pruned.append(parent.abs_probability * piece.probability)
                 continue
             branch_id = next_id + len(nodes) + len(same)
-            if k == 1 and _same_flight(ctx, *flown, row[nd.branch_id], child_node(parent, piece, branch_id, nd.t0)):
-                same.append((child_node(parent, piece, branch_id, nd.t0), nd.branch_id))
+            middle = child_node(parent, piece, branch_id, nd.t0) if k == 1 else None
+            if middle is not None and _same_flight(ctx, flown, outcome, row[nd.branch_id], middle):
+                same.append((middle, nd.branch_id))
                 continue
             t0, source = pts[bisect.bisect_right(pts, (piece.window.onset, math.inf)) - 1]
             nodes.append(child_node(parent, piece, branch_id, t0))
@@ -653,15 +657,16 @@ def _same_flight(ctx: Context, res: dict[str, np.ndarray], outcome: np.ndarray, 
     return p is None or not p.children
 
 
-def _copy_group(ctx: Context, done: _Done, same: list[tuple[Node, int]]) -> None:
+def _copy_group(ctx: Context, done: _Done, same: list[tuple[Node, int]], flown: dict[str, np.ndarray]) -> None:
     """Add the middle pieces ``same`` (branch, id of the branch whose flight it is) to ``done``
-    with that flight's results, classified and planned as any branch; nothing is flown."""
+    with that flight's results (from ``flown``: :func:`_all_results`, taken before the split),
+    classified and planned as any branch; nothing is flown."""
     if not same:
         return
-    row = {nd.branch_id: i for i, nd in enumerate(done.nodes)}
+    row = {int(i): r for r, i in enumerate(flown["branch_id"])}
     nodes = [nd for nd, _ in same]
     rows = np.array([row[source] for _, source in same], dtype=np.int64)
-    res = {k: v[rows] for k, v in _all_results(done).items()}
+    res = {k: v[rows] for k, v in flown.items()}
     res["branch_id"] = np.array([nd.branch_id for nd in nodes], dtype=np.int64)
     cls = _classify(nodes, res, ctx)
     finished = list(zip(nodes, cls.outcome, res["t_end"], res["hazard_multiplier"]))
@@ -759,7 +764,7 @@ def _kept(done: _Done) -> _Done:
     """The tree: ``done`` without the branches that refinement replaced by their pieces."""
     keep = np.array([nd.branch_id not in done.replaced for nd in done.nodes])
     cat = lambda parts: [np.concatenate(parts)[keep]]  # noqa: E731
-    res = {k: np.concatenate([r[k] for r in done.res])[keep] for k in done.res[0]}
+    res = {k: v[keep] for k, v in _all_results(done).items()}
     return dataclasses.replace(
         done,
         nodes=[nd for nd, k in zip(done.nodes, keep) if k],

@@ -106,14 +106,15 @@ class Design:
     climb_points: tuple[tuple[TrimPoint, ...], ...] = ()  # (speed, climb) trims flown by the gains below
     climb_gains: tuple[tuple[np.ndarray, ...], ...] = ()  # (speed, climb) LQI gains (n_u, n_x + 4)
     yaw_kept: tuple[bool, ...] = ()  # at each scheduled speed: heading and yaw rate regulated (every axis)
-    trimmed: tuple[bool, ...] = ()  # at each scheduled speed: trimmed there (else a slower speed's; empty: all)
+    trimmed: tuple[bool, ...] = ()  # at each scheduled speed: trimmed there (else a slower speed's)
 
     @property
     def label(self) -> str:
         if self.lost is None:
             return "intact"
-        flown = [tp.speed for tp, ok in zip(self.points, self.trimmed or (True,) * len(self.points)) if ok]
-        given_up = [f"{tp.speed:.0f}" for tp, kept in zip(self.points, self.yaw_kept) if not kept and tp.speed in flown]
+        flown = [tp.speed for tp, ok in zip(self.points, self.trimmed) if ok]
+        given_up = [f"{tp.speed:.0f}" for tp, kept, ok in zip(self.points, self.yaw_kept, self.trimmed)
+                    if ok and not kept]
         where = f" at {', '.join(given_up)} m/s" if 0 < len(given_up) < len(flown) else ""
         up_to = f", trimmed up to {flown[-1]:.0f} m/s" if len(flown) < len(self.points) else ""
         return f"rotor {self.lost + 1} lost: {self.strategy}{where}{up_to}"
@@ -405,7 +406,7 @@ def _untrimmable(intact: Design, i: int) -> Design:
                        acting=a.acting & (np.arange(a.acting.size) != i)) for a in intact.allocation]
     gone = [a._replace(inverse=np.linalg.pinv(a.effect, rcond=RCOND)) for a in gone]
     return Design(i, "untrimmable", (i,), intact.points, intact.gains, intact.poles, tuple(gone), (),
-                  intact.climbs, intact.climb_points, intact.climb_gains, intact.yaw_kept)
+                  intact.climbs, intact.climb_points, intact.climb_gains, intact.yaw_kept, intact.trimmed)
 
 
 def design_all(cfg, pp, base: TrimSetup, rho: float, speeds: tuple[float, ...], cmd_range: tuple[float, float],

@@ -185,9 +185,8 @@ def envelope(design, setups: tuple[TrimSetup, ...], cfg, pp, rho: float, cmd_ran
         none = ("no strategy",) * n
         return Envelope(speeds, np.zeros(n, bool), np.zeros(n), np.zeros(n), none, none, none)
     level, climb, descent, c_lim, d_lim, l_lim = [], [], [], [], [], []
-    trimmed = design.trimmed or (True,) * n
     for tp0, st, row, cells, yaw, own in zip(design.points, setups, design.climb_gains, design.climb_points,
-                                             design.yaw_kept, trimmed):
+                                             design.yaw_kept, design.trimmed):
         def judge_at(tp, st=st, row=row, yaw=yaw):
             return judge(tp, st, flown_gain(design.climbs, row, tp.climb), yaw, cmd_range, torque_limit, omega_nominal)
 
