@@ -34,6 +34,8 @@ PHASES = (
     "landed", "hover", "divert", "emergency_landing",
 )
 PHASE_CODE = {name: i for i, name in enumerate(PHASES)}
+SEGMENT_ROWS = 19  # rows of a segment table: the two-leg NDARC mission's 18 segments and its DONE
+VERTIPORT_ROWS = 7  # vertiports of a mission: the two-leg mission's origin, 2 alternates and a destination a leg
 
 
 @dataclass(frozen=True)
@@ -95,9 +97,15 @@ def leg_segments(p: MissionProfile, x0: float) -> list[Segment]:
 
 
 def compile_mission(segments: list[Segment], vertiports: list[float], dtype=np.float32) -> MissionArrays:
+    """The segment table, padded to at least SEGMENT_ROWS rows with DONE and VERTIPORT_ROWS
+    vertiports with copies of the farthest, so that every built-in mission of a vehicle has the
+    same array shapes and its simulator programs are compiled once for all of them (the padding
+    is never reached: DONE absorbs, and a repeated farthest port changes no min, max or argmin)."""
     import jax.numpy as jnp  # here, not above: the study checks read phase_labels() before JAX starts
 
-    segs = segments + [Segment(Kind.DONE, "landed")]
+    segs = segments + [Segment(Kind.DONE, "landed")] * max(1, SEGMENT_ROWS - len(segments))
+    ports = sorted(vertiports)
+    ports += ports[-1:] * (VERTIPORT_ROWS - len(ports))
 
     def col(attr, dt=dtype):
         return jnp.asarray(np.array([getattr(s, attr) for s in segs]), dtype=dt)
@@ -106,8 +114,14 @@ def compile_mission(segments: list[Segment], vertiports: list[float], dtype=np.f
         kind=jnp.asarray([int(s.kind) for s in segs], jnp.int32),
         phase=jnp.asarray([PHASE_CODE[s.phase] for s in segs], jnp.int32),
         h=col("h"), rate=col("rate"), speed=col("speed"), duration=col("duration"), x_dest=col("x_dest"),
-        vertiports=jnp.asarray(np.array(sorted(vertiports)), dtype),
+        vertiports=jnp.asarray(np.array(ports), dtype),
     )
+
+
+def last_destination(m: MissionArrays) -> float:
+    """x [m] of the mission's last destination: that of the segment before the first DONE."""
+    kinds = np.asarray(m.kind)
+    return float(np.asarray(m.x_dest)[int(np.argmax(kinds == Kind.DONE)) - 1])
 
 
 def ndarc(p: MissionProfile, legs: int = 2) -> tuple[list[Segment], list[float]]:

@@ -1,8 +1,9 @@
 """sim_jax.batch_last: a function batched with the branch axis last gives jax.vmap's results
 (every primitive rule against vmap on small functions; the vehicle step against vmap over a
 faulted hover), keeps the branch axis innermost inside the program, and gives a branch the same
-bits whatever the batch it flies in (det.ray_backend relies on that: one-device programs of a
-multiple of det.runner.LANES slots)."""
+bits whatever the slot it flies in (det.ray_backend relies on that, and on the same bits in pools
+of any multiple of det.runner.LANES slots: tests/test_runner.py flies that with the pool's own
+programs)."""
 from __future__ import annotations
 
 import jax
@@ -99,23 +100,25 @@ def _flown(sim, batched, b, n=30):
     return [np.asarray(a) for a in jax.tree.leaves(run(sim.params, s0, f))]
 
 
-def test_the_vehicle_step_flies_as_under_vmap_and_with_the_same_bits_in_any_batch(hover_sim):
-    """3 s of a hover with a motor, shaft, battery or drive fault in most branches."""
+def test_the_vehicle_step_flies_as_under_vmap_and_with_the_same_bits_in_any_slot(hover_sim):
+    """3 s of a hover with a motor, shaft, battery or drive fault in most branches, the same
+    branches four times over: each copy flies vmap's flight, and every copy the same bits
+    whatever its slot. (The same bits in pools of another size, with the runner's programs:
+    tests/test_runner.py, test_a_pool_drains_into_a_smaller_one_with_the_same_flights.)"""
     def step(p, s, f):
         return vehicle.step(hover_sim.cfg, p, s, f)
 
-    last = batch_last(step, (False, True, True))
     by_vmap = _flown(hover_sim, jax.vmap(step, in_axes=(None, -1, -1), out_axes=-1), B)
-    got = _flown(hover_sim, last, B)
-    for g, w in zip(got, by_vmap):
+    wider = _flown(hover_sim, batch_last(step, (False, True, True)), 4 * B)
+    for g, w in zip(wider, by_vmap):
+        copies = np.split(g, 4, axis=-1)
         if g.dtype.kind == "f":
-            np.testing.assert_allclose(g, w, rtol=1e-4, atol=1e-5)
+            np.testing.assert_allclose(copies[0], w, rtol=1e-4, atol=1e-5)
         else:
-            np.testing.assert_array_equal(g, w)
-    assert not np.array_equal(got[0], _faulted_hover(hover_sim, B)[0].mech.body.pos)  # it flew
-    wider = _flown(hover_sim, last, 4 * B)  # the same branches four times over
-    for g, w in zip(got, wider):
-        np.testing.assert_array_equal(g, w[..., :B])
+            np.testing.assert_array_equal(copies[0], w)
+        for c in copies[1:]:
+            np.testing.assert_array_equal(c, copies[0])
+    assert not np.array_equal(wider[0], _faulted_hover(hover_sim, 4 * B)[0].mech.body.pos)  # it flew
 
 
 def test_a_batch_needs_one_size_and_a_flag_per_argument():

@@ -127,7 +127,8 @@ def test_a_sweep_flies_one_variant_per_value_and_tabulates_them(tmp_path, capsys
     base = registry.spec("quad_electric")
     path = tmp_path / "s.toml"
     path.write_text(BASE.format(vehicle="quad_electric", extra="").replace('"motor1.no_torque"', '"BAT-INT-SEV*"')
-                    + "\n[design]\nsweep = { battery_packs = [1, 2] }\n")
+                    + "\n[design]\nsweep = { battery_packs = [1, 2] }\n"
+                    + "\n[run]\nbatch_size = 16\ndevices = 1\n")  # the one pack flies the other tests' 16-slot program
     out = tmp_path / "out"
     assert main(["run", str(path), "--out", str(out), "--no-report"]) == 0
     printed = capsys.readouterr().out

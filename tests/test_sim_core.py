@@ -130,12 +130,15 @@ def test_float32_agrees_with_float64(hover_sim):
     p = hover_sim.params
     s0 = initial_state(SPEC, p)
     f = fault_set([parse_fault_spec("motor1.no_torque@5")], 3)
-    out32, _ = simulate.record_batch(hover_sim.cfg, 20, 20, p, _cast(s0, np.float32, True), _cast(f, np.float32, True))
+    # float32: the simulator's own recording program (compiled for its nominal flight); its
+    # states at every 1 s chunk start, the 20th after the 400 steps of the float64 flight
+    _, _, chunks = hover_sim._record([s0], [f])
     with jax.enable_x64(True):
         args = (_cast(p, np.float64, False), _cast(s0, np.float64, True), _cast(f, np.float64, True))
         out64, _ = simulate.record_batch(hover_sim.cfg, 20, 20, *args)
         alt64, om64 = -np.asarray(out64.mech.body.pos[0, 2]), np.asarray(out64.mech.omega[0])
-    alt32, om32 = -np.asarray(out32.mech.body.pos[0, 2]), np.asarray(out32.mech.omega[0])
+    assert np.asarray(chunks.t)[0, 20] == pytest.approx(20.0, abs=1e-3)
+    alt32, om32 = -np.asarray(chunks.mech.body.pos[0, 20, 2]), np.asarray(chunks.mech.omega[0, 20])
     assert abs(alt32 - alt64) < 0.01
     np.testing.assert_allclose(om32, om64, rtol=1e-4)
 

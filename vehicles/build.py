@@ -451,7 +451,7 @@ def vehicle_params(s: VehicleSpec, mission_name: str, wind: atmosphere.WindParam
         plant=plant_params(s), control=control_params(s), guidance=ga, power=power_params(s),
         wind=wind if wind is not None else atmosphere.calm_wind(),
         ground_altitude=np.float64(s.ground_altitude), delta_isa=np.float64(s.delta_isa),
-        x_final=np.float64(ga.mission.x_dest[-2]), upset_attitude=np.float64(np.radians(90.0)),
+        x_final=np.float64(mission.last_destination(ga.mission)), upset_attitude=np.float64(np.radians(90.0)),
         upset_rate=np.float64(np.radians(200.0)),  # ESTIMATE: 4x the 50 deg/s a passenger vehicle's
         # attitude loops ever command; past it the airframe is tumbling (classified catastrophic)
     )
