@@ -106,3 +106,25 @@ def test_a_land_now_with_a_rotor_lost_descends_only_once_slow(config):
         assert min(fast) < -1.0
     else:
         assert max(abs(c) for c in fast) == 0.0 and min(slow) < -1.0
+
+
+def test_every_mission_has_one_shape_and_its_padding_is_never_flown():
+    """Hover, one leg and two legs: the same array shapes (one compiled program for all three),
+    the rows past the mission's own segments DONE, padded vertiports copies of the farthest, and
+    the final destination that of the last segment (a leg's touchdown)."""
+    from sim_jax import mission as ms
+
+    spec = registry.spec("quad_electric")
+    tables = {name: build.mission_arrays(spec, name) for name in ("hover:60", "ndarc:leg2", "ndarc")}
+    shapes = {name: [np.shape(a) for a in m] for name, m in tables.items()}
+    assert len({tuple(s) for s in shapes.values()}) == 1, shapes
+    for name, m in tables.items():
+        kind, ports = np.asarray(m.kind), np.asarray(m.vertiports)
+        first_done = int(np.argmax(kind == Kind.DONE))
+        assert first_done == len(ms.mission_segments(name, ms.MissionProfile(*[1.0] * 9))[0])
+        assert np.all(kind[first_done:] == Kind.DONE) and np.all(np.diff(ports) >= 0)
+        assert ms.last_destination(m) == float(np.asarray(m.x_dest)[first_done - 1])
+        assert kind[first_done - 1] == (Kind.HOVER if name.startswith("hover") else Kind.TOUCHDOWN)
+    two = tables["ndarc"]
+    assert np.asarray(two.kind).size == ms.SEGMENT_ROWS and np.asarray(two.vertiports).size == ms.VERTIPORT_ROWS
+    assert ms.last_destination(two) == pytest.approx(2 * spec.leg_length)
