@@ -1,9 +1,10 @@
 """The single-failure matrix of the fault-tolerant-flight issue: every rotor-loss mode (motor
 no_torque and low_torque, rotor-shaft break, bearing fracture, the quadrotors' cross-shaft
 breaks) flown alone, in every phase of the two-leg NDARC mission, at 4 onsets per phase (dt
-0.05 s, depth 1, the vehicle's default catalog restricted to those modes).
+0.05 s unless ``--dt`` says otherwise, depth 1, the vehicle's default catalog restricted to those
+modes).
 
-Run: ``python bench/single_failure_matrix.py octo_vrpm [hexa_vrpm_ppnnpn ...] [--out docs]``.
+Run: ``python bench/single_failure_matrix.py octo_vrpm [hexa_vrpm_ppnnpn ...] [--out docs] [--dt 0.1]``.
 Writes, per vehicle, the study's run folder under ``--runs`` and the matrix figure
 ``docs/single_failures_<vehicle>.png``; prints per vehicle the cells per worst class, the
 catastrophic cells with their deciding metric and envelope excess, the continued-safe-flight
@@ -48,15 +49,15 @@ batch_size = 8192
 slots = 256
 devices = 2
 record_worst = 0
-dt = 0.05
+dt = {dt}
 """
 
 
-def run(vehicle: str, runs: Path) -> Path:
-    """Fly the matrix study of one vehicle; its run folder."""
+def run(vehicle: str, runs: Path, dt: float = 0.05) -> Path:
+    """Fly the matrix study of one vehicle at a vehicle step of ``dt`` [s]; its run folder."""
     runs.mkdir(parents=True, exist_ok=True)
     study = runs / f"single_failures_{vehicle}.toml"
-    study.write_text(STUDY.format(vehicle=vehicle))
+    study.write_text(STUDY.format(vehicle=vehicle, dt=dt))
     out = runs / vehicle
     code = cli.main(["run", str(study), "--out", str(out), "--resume"])
     if code != 0:
@@ -88,10 +89,11 @@ def main() -> None:
     ap.add_argument("vehicles", nargs="+")
     ap.add_argument("--runs", type=Path, default=Path("bench_runs/single_failures"))
     ap.add_argument("--out", type=Path, default=Path("docs"))
+    ap.add_argument("--dt", type=float, default=0.05, help="vehicle step [s]")
     args = ap.parse_args()
     for vehicle in args.vehicles:
         t0 = time.perf_counter()
-        folder = run(vehicle, args.runs)
+        folder = run(vehicle, args.runs, args.dt)
         report(vehicle, folder, args.out, time.perf_counter() - t0)
 
 
