@@ -122,6 +122,40 @@ def test_a_pool_drains_into_a_smaller_one_with_the_same_flights(hover_sim, monke
     assert np.asarray(final.t).min() < 40.0 < np.asarray(final.t).max()  # some crashed, some flew on
 
 
+def test_a_slot_emptied_with_its_save_window_full_does_not_stop_the_pool(hover_sim, monkeypatch):
+    """A branch that takes its window's last saves in the chunk where it ends leaves its slot
+    empty with that window's save count; with no row waiting to refill the slot, that stale
+    count (the program returns before a slot's window can overflow) ended every later call
+    before its first chunk, and the branches still flying never moved: hexa_vrpm's resolve
+    study spun on 30 of them for 25 min. Each pool call must advance a flying branch, and the
+    one flying on must fly as it does alone."""
+    from det import runner
+
+    crash = ["rshaft2.shaft_break@20", "rshaft3.shaft_break@20"]
+    states, t0, faults, save = _rows(hover_sim, [crash, []])
+    end = float(np.asarray(_pooled(hover_sim, states, t0, faults, save)[0].t)[0])  # the crash, < 30 s
+    last = int(np.floor(end))  # the chunk (1 s) in which it ends
+    assert end - last > 0.3
+    # two saves in each of the 8 chunks up to that one: the window's 16, the last two in it
+    dense = [c + d for c in range(last - 7, last + 1) for d in (0.1, 0.2)]
+    assert len(dense) == runner.SAVE_WINDOW
+    save = np.array([dense + [hover_sim.horizon_s]] * 2)
+
+    count = hover_sim._count
+
+    def moved(slots, advanced, owned, seconds):
+        assert np.max(advanced[owned]) > 0.0, "a pool call flew no step"
+        return count(slots, advanced, owned, seconds)
+
+    monkeypatch.setattr(hover_sim, "_count", moved)
+    final, saved = _pooled(hover_sim, states, t0, faults, save)
+    np.testing.assert_allclose(saved.t[0, :16], np.repeat(np.arange(last - 7, last + 1), 2), atol=1e-4)
+    alone = _pooled(hover_sim, *[jax.tree.map(lambda a: a[1:], x) for x in (states, t0, faults, save)])
+    for a, b in zip(jax.tree.leaves((final, saved)), jax.tree.leaves(alone)):
+        np.testing.assert_array_equal(a[1:], b)
+    assert float(np.asarray(final.t)[1]) > 60.0  # the nominal flew its mission to the end
+
+
 def test_auto_slots_fly_each_call_in_the_pool_its_rows_fill(hover_sim, monkeypatch):
     """slots = "auto" (det.pool_size): a call of 12 rows flies the smaller pool, one of 36 the
     larger one its rows fill, each with the bits of that pool set by hand."""
