@@ -8,13 +8,10 @@ Run: ``python bench/step_trace.py octo_vrpm bearing2.bearing_fracture@1166.71 --
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from det.xla_env import set_xla_flags  # noqa: E402
+from det.xla_env import set_xla_flags
 
-set_xla_flags()
+set_xla_flags()  # two host devices, as det run has (det.xla_env)
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402

@@ -272,10 +272,10 @@ class JaxSimulator:
             take = pending[: len(free)]
             del pending[: len(take)]
             owner[free] = -1
-            # an emptied slot takes no saves: the count its last branch left (up to the window)
-            # would end every later call before its first chunk (run_chunks' room)
+            # an emptied slot (flown as ended: it saves nothing) keeps no save count: the one its
+            # last branch left (up to the window) would end every later call before its first
+            # chunk (run_chunks' room)
             pool["p"][free] = 0
-            pool["t"][free] = np.inf
             if take:
                 into = free[: len(take)]
                 owner[into] = take
