@@ -76,8 +76,13 @@ def approach(d, v_max, accel, k_pos):
 
 
 def descent_distance(v, dh, rate, accel):
-    """Distance [m] before the goal at which a descent of dh [m] at `rate` must start."""
-    return v * jnp.maximum(dh, 0.0) / rate + v * v / (2.0 * accel)
+    """Distance [m] before the goal at which a descent of dh [m] at `rate` must start: infinite
+    where a mission without descents (rate 0, a hover) is above it. Divided only where the rate
+    is positive, so that its derivative (sim_jax.adjoint) has no 0/0 in it."""
+    down = rate > 0.0
+    dh = jnp.maximum(dh, 0.0)
+    steady = jnp.where(down, v * dh / jnp.where(down, rate, 1.0), jnp.where(dh > 0.0, jnp.inf, 0.0))
+    return steady + v * v / (2.0 * accel)
 
 
 def _nominal(gp: GuidanceParams, gs: GuidanceState, x, h, vx, climb, t, contact):
