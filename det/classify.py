@@ -76,7 +76,7 @@ class Classification:
     exceedance: np.ndarray  # (B,) float64 relative distance past the deciding threshold
 
 
-def _rules(th: Thresholds):
+def rules(th: Thresholds):
     """(class, metric or None, op, threshold, text) in decision order."""
     deg = math.degrees
     return (
@@ -156,7 +156,7 @@ def classify(
         "numerics diverged (non-finite state or metric)",
         False,
     )
-    for cls, name, op, thr, text in _rules(th):
+    for cls, name, op, thr, text in rules(th):
         v = cols[name]
         hit = open_ & {"<": v < thr, ">": v > thr, "==": v == thr}[op]
         if not hit.any():

@@ -24,6 +24,7 @@ from sim_jax import hazard as hz
 from sim_jax.faults import FaultSet, fault_set, stack
 from sim_jax.metrics import fresh_metrics
 from sim_jax.mission import Kind
+from sim_jax.vehicle import VehicleState
 from vehicles import build, describe, parameter_samples, registry
 
 CHUNK_STEPS = 20  # steps between save checks (1 s at dt 0.05 s)
@@ -87,6 +88,15 @@ class JaxSimulator:
                          {k: v.to_numpy() for k, v in self.nominal.items()})
         self.mission_time_s = float(self.nominal["t"].iloc[-1])
         self.horizon_s = self.mission_time_s + horizon_margin_s
+
+    def nominal_before(self, t) -> VehicleState:
+        """The nominal flight's states (leaves (n, ...)) at the last chunk start before each
+        mission time of ``t`` (n,) [s], as the study flew it: where a child of the root that
+        starts at t is flown from (det.sensitivity re-flies such children)."""
+        chunks = self._nominal[2]
+        times = np.asarray(chunks.t)[0]
+        at = np.maximum(np.searchsorted(times, np.asarray(t, np.float32), side="left") - 1, 0)
+        return jax.tree.map(lambda a: np.asarray(a)[0, at], chunks)
 
     def __getstate__(self) -> dict:
         """Pickled (a Ray actor's simulator shipped from the driver) without the params put on

@@ -163,3 +163,22 @@ def test_engine_merges_the_simulators_description(tmp_path):
     man = manifest(out)
     assert man["vehicle_params"] == {"gross_mass_kg": 1.0}
     assert man["n_modes"] == 0  # the engine's own keys win
+
+
+@pytest.mark.slow
+def test_sensitivity_pass_writes_its_table_and_the_report_shows_it(run_dir):
+    """`det sensitivity` on the real run: its table has every column, each boundary row is the
+    same boundary for every design number, a flown boundary changes sign across it, and the
+    rebuilt report has the section."""
+    from det.sensitivity import COLUMNS
+
+    assert main(["sensitivity", str(run_dir)]) == 0
+    t = table(run_dir, "sensitivities.parquet")
+    assert list(t.columns) == COLUMNS
+    per = t.groupby("parameter").size()
+    assert per.nunique() <= 1  # every design number has the same boundaries
+    crossed = t[(t.reason == "") | t.reason.str.startswith("not continuous")]  # reproduced: m changes sign
+    assert np.all(np.sign(crossed.margin_left) != np.sign(crossed.margin_right))
+    assert np.all(np.isfinite(t[t.reason == ""].dp_severe_dtheta))
+    assert main(["report", str(run_dir)]) == 0
+    assert "What buys safety" in (run_dir / "report.html").read_text()

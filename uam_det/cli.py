@@ -297,6 +297,26 @@ def cmd_report(args) -> int:
     return report_main(args.dir)
 
 
+def cmd_sensitivity(args) -> int:
+    from det import sensitivity
+    from det.study import StudyError
+    from fault_catalog.errors import InputError
+
+    keys = [k.strip() for k in args.parameters.split(",") if k.strip()] if args.parameters else None
+    try:
+        table, classes = sensitivity.sensitivities(args.dir, keys)
+    except (OSError, StudyError, InputError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    path = sensitivity.write(args.dir, table)
+    print(f"{path}: {sensitivity.coverage(table) if len(table) else 'no class boundaries'} "
+          f"({table.attrs['seconds']:.0f} s)")
+    if len(classes):
+        print(classes.to_string(index=False, float_format=lambda x: f"{x:.3g}"))
+    print(f"det report {args.dir}: adds the section 'What buys safety'")
+    return 0
+
+
 def cmd_compare(args) -> int:
     from reports.compare import build_comparison
 
@@ -341,6 +361,11 @@ def parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("report", help="(re)build DIR/report.html from a finished run")
     rp.add_argument("dir", metavar="DIR")
     rp.set_defaults(func=cmd_report)
+    sn = sub.add_parser("sensitivity", help="d P(class) / d(design number) of a finished run, by differentiating "
+                                            "its boundary branches' flights")
+    sn.add_argument("dir", metavar="DIR")
+    sn.add_argument("--parameters", metavar="A,B", help="design numbers (default: every one the vehicle has)")
+    sn.set_defaults(func=cmd_sensitivity)
     cp = sub.add_parser("compare", help="put finished runs (e.g. the three architectures) side by side")
     cp.add_argument("dirs", nargs="+", metavar="DIR")
     cp.add_argument("--out", default="compare.html", metavar="FILE.html")

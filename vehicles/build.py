@@ -458,6 +458,16 @@ def vehicle_params(s: VehicleSpec, mission_name: str, wind: atmosphere.WindParam
     return to_f32(p)
 
 
+def held_controller_params(s: VehicleSpec, p: VehicleParams) -> VehicleParams:
+    """``p`` (a vehicle's params, its controller designed) with vehicle ``s``'s plant, powertrain
+    and rotor command range, float64: a design variant ``s`` flown with the controller of ``p``
+    held (gains, trims, allocation tables, envelopes). What a derivative with respect to a design
+    number sees (det.sensitivity): re-designing the controller is a variant study's work."""
+    lo, hi = command_range(s)
+    return p._replace(plant=plant_params(s), power=power_params(s),
+                      control=p.control._replace(cmd_min=np.float64(lo), cmd_max=np.float64(hi)))
+
+
 def to_f32(tree):
     """Floating leaves to float32 (batched runs), the others in JAX's dtypes (int32 for int64):
     host arrays, converted by NumPy (the same rounding as XLA's, without a compiled conversion
