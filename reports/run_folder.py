@@ -11,11 +11,13 @@ import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import SimpleNamespace
 
 import pandas as pd
 import pyarrow.parquet as pq
 
 from det.outcomes import Outcome
+from det.sensitivity import COLUMNS
 from det.schema import (
     BRANCHES,
     EVENTS,
@@ -38,6 +40,7 @@ MANIFEST_KEYS = (
 )
 SAMPLES_CORE = samples_schema([])  # the columns every samples.parquet has (+ one per quantity)
 FLIPS_CORE = flips_schema([])
+SENSITIVITIES = SimpleNamespace(names=COLUMNS)  # det sensitivity's table: its columns
 _BRANCH_TS = re.compile(r"branch_(\d+)\.parquet$")
 
 
@@ -65,6 +68,7 @@ class RunData:
     samples: pd.DataFrame | None = None  # det.schema.samples_schema: parameter samples (hybrid DET)
     parameter_spread: pd.DataFrame | None = None  # PARAMETER_UNCERTAINTY schema
     flips: pd.DataFrame | None = None  # det.schema.flips_schema: paths whose class depends on the sample
+    sensitivities: pd.DataFrame | None = None  # det.sensitivity.COLUMNS: boundaries and their derivatives
 
     @property
     def mission_hours(self) -> float:
@@ -196,4 +200,5 @@ def load_run(run_dir: str | Path) -> RunData:
         samples=_optional_table(run_dir / "samples.parquet", SAMPLES_CORE),
         parameter_spread=_optional_table(run_dir / "parameter_uncertainty.parquet", PARAMETER_UNCERTAINTY),
         flips=_optional_table(run_dir / "sample_flips.parquet", FLIPS_CORE),
+        sensitivities=_optional_table(run_dir / "sensitivities.parquet", SENSITIVITIES),
     )

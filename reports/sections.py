@@ -27,6 +27,7 @@ from reports.transients import transient_figures
 from reports.tree_plot import tree_figure
 from reports.tree_view import explorer_html
 from reports.parameters import parameter_samples
+from reports.sensitivity import what_buys_safety
 from reports.uncertainty import rate_data
 
 Section = tuple[str, str, str]
@@ -169,6 +170,10 @@ def single_failures(run: RunData) -> Section:
             intro + figure_html(sf.matrix_figure(cells)) + csfl_table + cat_table)
 
 
+def sensitivity(run: RunData) -> Section:
+    return what_buys_safety(run.sensitivities)
+
+
 def transients(run: RunData) -> Section:
     parts = []
     for cls in analysis.SEVERE:
@@ -239,4 +244,4 @@ def details(run: RunData) -> Section:
 
 
 ALL = (headline, event_tree, contributors, static_dynamic, rate_data, parameter_samples, nominal, envelope,
-       single_failures, transients, details)
+       single_failures, sensitivity, transients, details)
