@@ -307,16 +307,18 @@ def _one(tree):
     return jax.tree.map(lambda a: np.asarray(a)[None], tree)
 
 
-def sensitivities(folder: Path | str, keys: list[str] | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+def sensitivities(folder: Path | str, keys: list[str] | None = None, max_boundaries: int | None = None
+                  ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The boundary table (one row per boundary and design number) and the class table
     (class_derivatives) of the finished study in ``folder``, for the design numbers ``keys``
-    (default: every one the vehicle has a derivative for, parameters_of)."""
+    (default: every one the vehicle has a derivative for, parameters_of). ``max_boundaries``:
+    fly only that many boundaries, those with the most fault probability between their two
+    onsets (each side costs a reverse pass as long as the longest side's flight)."""
     from det import runner
     from det.preflight import preflight, selected
     from det.study import load_study
     from det.tree import hazard_channels
     from fault_catalog.modes import equivalence_groups, merged
-    from vehicles import design
 
     t0 = time.perf_counter()
     folder = Path(folder)
@@ -335,13 +337,26 @@ def sensitivities(folder: Path | str, keys: list[str] | None = None) -> tuple[pd
             raise ValueError(f"{key}: no derivative on {sim.spec.name} (its design numbers with one: {', '.join(own)})")
     branches = pd.read_parquet(folder / "branches.parquet")
     events = pd.read_parquet(folder / "events.parquet")
-    b = boundaries(branches, events, study.outcomes)
+    b = at_most(boundaries(branches, events, study.outcomes), max_boundaries)
     flyable = b[b.reason == ""].reset_index(drop=True) if len(b) else b
     tangents, mass = design_tangents(sim.spec, sim.params, keys)
     sides = fly(sim, {m.mode_id: m for m in flown}, branches, events, flyable, tangents) if len(flyable) else {}
     table = _table(b, flyable, sides, keys, mass, sim.spec, sim.mission_time_s)
     table.attrs["seconds"] = time.perf_counter() - t0
     return table, class_derivatives(table)
+
+
+def at_most(b: pd.DataFrame, n: int | None) -> pd.DataFrame:
+    """``b`` with only its ``n`` flyable boundaries of most fault probability between their two
+    onsets left flyable (None: all); the others get their reason."""
+    flyable = b.index[b.reason == ""]
+    if n is None or len(flyable) <= n:
+        return b
+    stake = (b.loc[flyable, ["density_left", "density_right"]].max(axis=1)
+             * (b.loc[flyable, "t_right"] - b.loc[flyable, "t_left"]))
+    beyond = stake.sort_values(ascending=False, kind="stable").index[n:]
+    return b.assign(reason=b.reason.where(~b.index.isin(beyond),
+                                          f"not flown: beyond the {n} boundaries of most probability at stake"))
 
 
 def _table(b, flyable, sides: dict, keys, mass: dict, spec, mission_time_s: float) -> pd.DataFrame:

@@ -136,3 +136,13 @@ def test_the_report_ranks_the_design_numbers_per_class():
     # per 1 %: battery 552 x 1e-10 / 100 = 5.5e-10 ranks above the peak ratio's 1.5e-11
     assert text.index("battery_energy_kwh") < text.index("motor_peak_ratio")
     assert "No design sensitivities" in what_buys_safety(None)[2]
+
+
+def test_a_cap_on_boundaries_keeps_those_with_the_most_probability_at_stake():
+    b = pd.DataFrame(dict(reason=["", "", "decided by a discrete rule (x)", ""], density_left=[1e-9, 1e-7, 1e-6, 1e-8],
+                          density_right=[1e-9, 1e-7, 1e-6, 3e-8], t_left=[0.0, 0.0, 0.0, 0.0],
+                          t_right=[10.0, 1.0, 10.0, 10.0]))
+    capped = sn.at_most(b, 1)
+    assert list(capped.reason == "") == [False, False, False, True]  # 3e-7 at stake beats 1e-7 and 1e-8
+    assert capped.reason[0].startswith("not flown") and capped.reason[2].startswith("decided by")
+    assert sn.at_most(b, None).equals(b) and sn.at_most(b, 5).equals(b)

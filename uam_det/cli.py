@@ -304,7 +304,7 @@ def cmd_sensitivity(args) -> int:
 
     keys = [k.strip() for k in args.parameters.split(",") if k.strip()] if args.parameters else None
     try:
-        table, classes = sensitivity.sensitivities(args.dir, keys)
+        table, classes = sensitivity.sensitivities(args.dir, keys, args.boundaries)
     except (OSError, StudyError, InputError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -365,6 +365,8 @@ def parser() -> argparse.ArgumentParser:
                                             "its boundary branches' flights")
     sn.add_argument("dir", metavar="DIR")
     sn.add_argument("--parameters", metavar="A,B", help="design numbers (default: every one the vehicle has)")
+    sn.add_argument("--boundaries", type=int, metavar="N",
+                    help="fly only the N boundaries with the most probability between their onsets (default: all)")
     sn.set_defaults(func=cmd_sensitivity)
     cp = sub.add_parser("compare", help="put finished runs (e.g. the three architectures) side by side")
     cp.add_argument("dirs", nargs="+", metavar="DIR")
