@@ -36,6 +36,14 @@ SATURATED = 1.0 - 1e-4  # an axis delivered less than this share of its demand i
 NEGLIGIBLE = 1e-5  # a command change below this moves nothing (float32 rounding of ~1) [rad or -]
 
 
+UNBOUNDED = 1.0e6
+"""[rad or -] The bounds of a rotor the configuration does not allocate: no ratio of the
+allocation ever reaches them (commands are O(1), so room / change is at least 1e5, and every
+ratio is clipped to 1), as infinite bounds did, but the derivative of room / change stays finite
+(with infinite ones it was 0 x inf, NaN in every derivative through a rotor-out flight)."""
+FAR = 1.0e12  # [-] a heave shift bound beyond any: UNBOUNDED over the smallest heave share (1e-5)
+
+
 class AllocationParams(NamedTuple):
     """Per configuration and scheduled speed, as the LQI gains (sim_jax.controller)."""
 
@@ -93,8 +101,10 @@ def _tilt_share(c0, d, h, lo, hi):
     a (g_j - g_i) <= u_j - l_i. Rotors heave does not move bound a directly."""
     moves = jnp.abs(h) > NEGLIGIBLE
     safe = jnp.where(moves, h, 1.0)
-    l = jnp.where(moves, jnp.minimum(lo - c0, hi - c0) / safe, -jnp.inf)
-    u = jnp.where(moves, jnp.maximum(lo - c0, hi - c0) / safe, jnp.inf)
+    # a rotor heave does not move bounds no s: +-FAR, finite so that room / coef below has a
+    # finite derivative (an infinite room gave 0 x inf)
+    l = jnp.where(moves, jnp.minimum(lo - c0, hi - c0) / safe, -FAR)
+    u = jnp.where(moves, jnp.maximum(lo - c0, hi - c0) / safe, FAR)
     g = jnp.where(moves, d / safe, 0.0)
     coef = g[None, :] - g[:, None]  # [i, j]: g_j - g_i
     room = u[None, :] - l[:, None]
@@ -108,8 +118,8 @@ def allocate(effect, inverse, c0, c_d, lo, hi, acting) -> Allocation:
     """Rotor commands for the demand c_d (n_r,) about the trim c0 (n_r,), inside [lo, hi]
     (n_r,) for the acting rotors (others pass c_d through, clipped). effect (4, n_r) and
     inverse (n_r, 4) at the flight condition (AllocationParams)."""
-    lo = jnp.where(acting, lo, -jnp.inf)
-    hi = jnp.where(acting, hi, jnp.inf)
+    lo = jnp.where(acting, lo, -UNBOUNDED)
+    hi = jnp.where(acting, hi, UNBOUNDED)
     dc = jnp.where(acting, c_d - c0, 0.0)
     v = matvec(effect, dc)
     d_heave = inverse[:, HEAVE] * v[HEAVE]
