@@ -55,10 +55,9 @@ def main() -> None:
     cfg, p = sim.cfg, sim.params
     post = max(t_end[s[0]] - paths[s[0]][-1][1] for s in sides) + max(ONSET_STEPS) * cfg.dt
     n_steps = int(math.ceil(post / cfg.dt)) + 4
-    n_pre = int(math.ceil(max(paths[s[0]][-1][1] for s in sides) / cfg.dt)) + max(ONSET_STEPS) + 2
     mg = sn.margins_of([s[1:] for s in sides])
     t0 = time.perf_counter()
-    f, f_before, x0 = sn.onset_inputs(sim, modes, [paths[s[0]] for s in sides], n_pre)
+    f, f_before, x0 = sn.onset_inputs(sim, modes, [paths[s[0]] for s in sides])
     each = [jax.tree.map(lambda a: np.asarray(a)[i], (x0, f, mg, f_before)) for i in range(len(sides))]
     grads = [adjoint.margin_gradients(cfg, n_steps, p, *e[:3]) for e in each]
     m = np.array([float(g[0]) for g in grads])
@@ -81,7 +80,7 @@ def main() -> None:
     for k in ONSET_STEPS:
         shifted = [[(mm, t + s * k * cfg.dt) if j == len(path) - 1 else (mm, t) for j, (mm, t) in enumerate(path)]
                    for path in (paths[s[0]] for s in sides) for s in (1.0, -1.0)]
-        fs, _, xs = sn.onset_inputs(sim, modes, shifted, n_pre)
+        fs, _, xs = sn.onset_inputs(sim, modes, shifted)
         both = jax.tree.map(lambda a: np.asarray(a), xs)
         mgs = sn.margins_of([s[1:] for s in sides for _ in (0, 1)])
         ms = np.array([float(adjoint.margin_gradients(cfg, n_steps, p, *jax.tree.map(

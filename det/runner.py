@@ -89,14 +89,16 @@ class JaxSimulator:
         self.mission_time_s = float(self.nominal["t"].iloc[-1])
         self.horizon_s = self.mission_time_s + horizon_margin_s
 
-    def nominal_before(self, t) -> VehicleState:
-        """The nominal flight's states (leaves (n, ...)) at the last chunk start before each
-        mission time of ``t`` (n,) [s], as the study flew it: where a child of the root that
-        starts at t is flown from (det.sensitivity re-flies such children)."""
+    def start_before(self, faults: FaultSet) -> VehicleState:
+        """Where the branches of ``faults`` (leaves (n, K)) start, as a study flies them: the
+        nominal flight's state at the last chunk start before each one's first fault, its
+        metrics afresh (det.sensitivity re-flies branches from here)."""
         chunks = self._nominal[2]
         times = np.asarray(chunks.t)[0]
-        at = np.maximum(np.searchsorted(times, np.asarray(t, np.float32), side="left") - 1, 0)
-        return jax.tree.map(lambda a: np.asarray(a)[0, at], chunks)
+        first = np.min(np.where(np.asarray(faults.component) > 0, np.asarray(faults.onset), np.inf), axis=1)
+        at = np.maximum(np.searchsorted(times, first.astype(np.float32), side="left") - 1, 0)
+        states = jax.tree.map(lambda a: np.asarray(a)[0, at], chunks)
+        return self._prepare(states, np.asarray(states.t), faults)
 
     def __getstate__(self) -> dict:
         """Pickled (a Ray actor's simulator shipped from the driver) without the params put on

@@ -227,13 +227,11 @@ def _paths(branches: pd.DataFrame, events: pd.DataFrame, ids) -> dict[int, list[
     return out
 
 
-def onset_inputs(sim, modes: dict, paths: list[list[tuple[str, float]]], n_pre: int):
+def onset_inputs(sim, modes: dict, paths: list[list[tuple[str, float]]]):
     """(faults, faults before the last one, onset states) of branches given by their paths
-    [(mode id, onset [s]), ...]: each flown up to the step that turns its last fault on
-    (sim_jax.adjoint.fly_to_onset), a child of the root from the nominal flight's last chunk
-    start before it, a deeper one from the root (at most ``n_pre`` steps)."""
-    import jax
-
+    [(mode id, onset [s]), ...]: each flown as the study flew it, from the nominal flight's last
+    chunk start before its first fault with its metrics afresh (JaxSimulator.start_before), up
+    to the step that turns its last fault on (sim_jax.adjoint.fly_to_onset)."""
     from det.runner import CHUNK_STEPS
     from sim_jax import adjoint
     from sim_jax.faults import fault_set, stack
@@ -242,22 +240,9 @@ def onset_inputs(sim, modes: dict, paths: list[list[tuple[str, float]]], n_pre: 
     f = stack([fault_set([modes[m].event(t) for m, t in path], k) for path in paths])
     f_before = stack([fault_set([modes[m].event(t) for m, t in path[:-1]], k) for path in paths])
     on = np.array([path[-1][1] for path in paths], np.float32)
-    first = np.array([len(path) == 1 for path in paths])
-    x0 = jax.tree.map(lambda a: np.repeat(np.asarray(a)[None], len(paths), 0), sim.initial_state())
-    rows = lambda tree, which: jax.tree.map(lambda a: np.asarray(a)[which], tree)  # noqa: E731
-    for which, start, steps in ((first, lambda: sim.nominal_before(on[first]), CHUNK_STEPS + 2),
-                                (~first, lambda: rows(x0, ~first), n_pre)):
-        if which.any():
-            flown = adjoint.fly_to_onset(sim.cfg, steps, sim.params, start(), rows(f, which), on[which])
-            x0 = jax.tree.map(lambda a, b: _put(a, which, b), x0, flown)
-    return f, f_before, x0
-
-
-def _put(a, which, b) -> np.ndarray:
-    """``a`` with its rows ``which`` replaced by ``b``."""
-    out = np.array(a)
-    out[which] = np.asarray(b)
-    return out
+    longest = max(path[-1][1] - path[0][1] for path in paths)  # [s] from the first fault to the last
+    steps = int(math.ceil(longest / sim.cfg.dt)) + CHUNK_STEPS + 2
+    return f, f_before, adjoint.fly_to_onset(sim.cfg, steps, sim.params, sim.start_before(f), f, on)
 
 
 def margins_of(rules_: list[tuple[str, str, float]]):
@@ -286,10 +271,10 @@ def fly(sim, modes: dict, branches: pd.DataFrame, events: pd.DataFrame, b: pd.Da
     onset = np.array([paths[s[0]][-1][1] for s in sides])
     post = max(t_end[s[0]] - o for s, o in zip(sides, onset))
     n_steps = int(math.ceil(post / cfg.dt)) + 4
-    n_pre = int(math.ceil(onset.max() / cfg.dt)) + 2
-    # every branch to its onset in one batched call (the longest onset sets its length), then
+    # every branch to its onset in one batched call (the longest span from a first fault to a last
+    # one sets its length), then
     # each branch's reverse pass (one compiled program for all)
-    f, f_before, x0 = onset_inputs(sim, modes, [paths[s[0]] for s in sides], n_pre)
+    f, f_before, x0 = onset_inputs(sim, modes, [paths[s[0]] for s in sides])
     mg = margins_of([s[1:] for s in sides])
     out = {}
     for i, s in enumerate(sides):

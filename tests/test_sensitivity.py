@@ -146,3 +146,17 @@ def test_a_cap_on_boundaries_keeps_those_with_the_most_probability_at_stake():
     assert list(capped.reason == "") == [False, False, False, True]  # 3e-7 at stake beats 1e-7 and 1e-8
     assert capped.reason[0].startswith("not flown") and capped.reason[2].startswith("decided by")
     assert sn.at_most(b, None).equals(b) and sn.at_most(b, 5).equals(b)
+
+
+def test_a_branch_is_re_flown_from_where_the_study_started_it(hover_sim):
+    """The nominal flight's last chunk start before the first fault, its metrics afresh: a
+    child of the root keeps no extrema of the flight before it (the re-flown margins of the
+    octocopter's matrix carried the nominal's 22.6 deg climb attitude before this)."""
+    ev = parse_fault_spec("motor1.no_torque@30", inventory("quad_electric", 1))
+    f = stack([fault_set([ev], 3), fault_set([ev._replace(onset=12.34)], 3)])
+    s = hover_sim.start_before(f)
+    t = np.asarray(s.t)
+    assert np.all((t < [30.0, 12.34]) & (t >= np.array([30.0, 12.34]) - 20 * hover_sim.cfg.dt - 1e-3))
+    assert np.all(np.asarray(s.metrics.max_attitude) == 0.0) and np.all(np.isinf(s.metrics.min_rotor_speed_ratio))
+    nominal = hover_sim.nominal
+    assert np.asarray(s.mech.body.pos)[:, 2] == pytest.approx(-np.interp(t, nominal.t, nominal.altitude), abs=0.05)
