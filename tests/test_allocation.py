@@ -128,3 +128,16 @@ def test_integrators_stop_growing_on_an_axis_not_delivered():
     assert float(integ[1]) == pytest.approx(-20.0)  # the climb error (-35 m/s) would grow it
     integ, _, _ = law(cp, integ0.at[1].set(20.0), jnp.float32(5.0))
     assert float(integ[1]) < 20.0  # shrinking is allowed
+
+
+@pytest.mark.parametrize("lost", [(), (0,), (1, 4)])
+def test_the_allocation_has_finite_derivatives_with_rotors_lost(lost):
+    """A lost rotor's bounds must not put 0 x inf into the derivatives of the commands
+    (det.sensitivity differentiates the flight through them; with infinite bounds every one
+    was NaN)."""
+    e, p, acting = _hexa(lost, yaw=not lost)
+    c_d = C0 + p @ jnp.array([0.4, 1.2, -0.6, 0.0])  # beyond the bounds: the allocator limits it
+    f = lambda c0, lo, hi: jnp.sum(al.allocate(e, p, c0, c_d, lo, hi, acting).command ** 2)  # noqa: E731
+    grads = jax.grad(f, argnums=(0, 1, 2))(C0, LO, HI)
+    assert all(bool(jnp.all(jnp.isfinite(g))) for g in grads)
+    assert float(jnp.max(jnp.abs(grads[0]))) > 0.0  # the commands do depend on the trim
