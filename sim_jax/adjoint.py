@@ -39,7 +39,8 @@ METRIC_INDEX = {name: i for i, name in enumerate(Metrics._fields)}
 
 
 class Margin(NamedTuple):
-    """One class rule per branch, as arrays with a leading branch axis."""
+    """A branch's class rule as arrays (with a leading branch axis where they hold several
+    branches', det.sensitivity.margins_of)."""
 
     metric: jnp.ndarray  # int32 index into Metrics._fields (METRIC_INDEX)
     sign: jnp.ndarray  # +1 for a '>' rule, -1 for a '<' rule
@@ -73,9 +74,9 @@ def margin(mt: Metrics, mg: Margin):
 
 
 def _flight_margin(cfg: VehicleConfig, n_steps: int, p: VehicleParams, x0: VehicleState, f: FaultSet, mg: Margin):
-    # each step recomputed in the backward pass from the state before it: a scan of checkpointed
-    # steps compiled in 46 s where checkpointed 50-step chunks took 75 s (and 85 s with CSE
-    # prevented, which a scan does not need: jax.checkpoint's documentation)
+    # each step recomputed in the backward pass from the state before it: compiled in 46 s for
+    # the electric quadrotor (59 s with CSE prevented, the default, which a scan body does not
+    # need: jax.checkpoint's documentation; 75 s as checkpointed 50-step chunks)
     body = jax.checkpoint(lambda s, _: (step(cfg, p, s, f)[0], None), prevent_cse=False)
     s, _ = jax.lax.scan(body, x0, None, length=n_steps)
     return margin(s.metrics, mg), s
