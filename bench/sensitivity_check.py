@@ -14,17 +14,13 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from pathlib import Path
 
 import jax
 import numpy as np
 import pandas as pd
 
-from det import runner
 from det import sensitivity as sn
-from det.preflight import preflight, selected
-from det.study import load_study
-from det.tree import hazard_channels
-from fault_catalog.modes import equivalence_groups, merged
 from sim_jax import adjoint
 from vehicles import build, design
 
@@ -38,18 +34,12 @@ def main() -> None:
     ap.add_argument("--branches", type=int, default=6)
     ap.add_argument("--keys", default="")
     a = ap.parse_args()
-    study = load_study(f"{a.run_dir}/study.toml")
-    named = preflight(study)
-    flown = [merged(g) for g in equivalence_groups(selected(study, list(named.catalog.modes)))]
-    modes = {m.mode_id: m for m in flown}
-    sim = runner.JaxSimulator(study.vehicle.variant, study.mission.name, batch_size=16, devices=1,
-                              dt=study.run.dt, wind=named.wind, hazard_channels=hazard_channels(flown))
+    study, sim, modes = sn.set_up(Path(a.run_dir))
     keys = a.keys.split(",") if a.keys else list(sn.parameters_of(sim.spec))
     br, ev = pd.read_parquet(f"{a.run_dir}/branches.parquet"), pd.read_parquet(f"{a.run_dir}/events.parquet")
     b = sn.boundaries(br, ev, study.outcomes)
     b = b[b.reason == ""]
-    sides = list(dict.fromkeys((int(r[f"{s}_id"]), r.metric, r.op, r.threshold) for _, r in b.iterrows()
-                               for s in ("left", "right")))[: a.branches]
+    sides = sn.sides_of(b)[: a.branches]
     paths = sn._paths(br, ev, {s[0] for s in sides})
     t_end = dict(zip(br.branch_id, br.t_end))
     cfg, p = sim.cfg, sim.params

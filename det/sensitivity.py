@@ -255,6 +255,12 @@ def margins_of(rules_: list[tuple[str, str, float]]):
                           thr, np.maximum(np.abs(thr), 1e-12).astype(np.float32))
 
 
+def sides_of(b: pd.DataFrame) -> list[tuple[int, str, str, float]]:
+    """The branch sides of boundaries ``b`` to fly, each (branch id, metric, op, threshold) once."""
+    return list(dict.fromkeys((int(r[f"{s}_id"]), r.metric, r.op, r.threshold)
+                              for _, r in b.iterrows() for s in ("left", "right")))
+
+
 def fly(sim, modes: dict, branches: pd.DataFrame, events: pd.DataFrame, b: pd.DataFrame, tangents: dict) -> dict:
     """Margins and derivatives of both sides of the flyable boundaries ``b``: {(branch id,
     metric, op, threshold): (m, {key: dm/dtheta}, dm/dt [1/s])}, each branch flown from its
@@ -264,16 +270,14 @@ def fly(sim, modes: dict, branches: pd.DataFrame, events: pd.DataFrame, b: pd.Da
     from sim_jax import adjoint
 
     cfg, p = sim.cfg, sim.params
-    sides = list(dict.fromkeys((int(r[f"{s}_id"]), r.metric, r.op, r.threshold)
-                               for _, r in b.iterrows() for s in ("left", "right")))
+    sides = sides_of(b)
     paths = _paths(branches, events, {s[0] for s in sides})
     t_end = dict(zip(branches.branch_id, branches.t_end))
     onset = np.array([paths[s[0]][-1][1] for s in sides])
     post = max(t_end[s[0]] - o for s, o in zip(sides, onset))
     n_steps = int(math.ceil(post / cfg.dt)) + 4
     # every branch to its onset in one batched call (the longest span from a first fault to a last
-    # one sets its length), then
-    # each branch's reverse pass (one compiled program for all)
+    # one sets its length), then each branch's reverse pass (one compiled program for all)
     f, f_before, x0 = onset_inputs(sim, modes, [paths[s[0]] for s in sides])
     mg = margins_of([s[1:] for s in sides])
     out = {}
@@ -292,21 +296,15 @@ def _one(tree):
     return jax.tree.map(lambda a: np.asarray(a)[None], tree)
 
 
-def sensitivities(folder: Path | str, keys: list[str] | None = None, max_boundaries: int | None = None
-                  ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The boundary table (one row per boundary and design number) and the class table
-    (class_derivatives) of the finished study in ``folder``, for the design numbers ``keys``
-    (default: every one the vehicle has a derivative for, parameters_of). ``max_boundaries``:
-    fly only that many boundaries, those with the most fault probability between their two
-    onsets (each side costs a reverse pass as long as the longest side's flight)."""
+def set_up(folder: Path):
+    """(study, simulator, {flown mode id: mode}) of the finished run in ``folder``: the study as
+    resolved, flown again as it was (vehicle, mission, step, wind, hazard channels)."""
     from det import runner
     from det.preflight import preflight, selected
     from det.study import load_study
     from det.tree import hazard_channels
     from fault_catalog.modes import equivalence_groups, merged
 
-    t0 = time.perf_counter()
-    folder = Path(folder)
     study = load_study(folder / "study.toml")
     if study.uncertainty.parameters.samples:
         raise ValueError(f"{folder}: a study with sampled parameters ([uncertainty.parameters]) has one tree per "
@@ -315,6 +313,19 @@ def sensitivities(folder: Path | str, keys: list[str] | None = None, max_boundar
     flown = [merged(g) for g in equivalence_groups(selected(study, list(named.catalog.modes)))]
     sim = runner.JaxSimulator(study.vehicle.variant, study.mission.name, batch_size=16, devices=1,
                               dt=study.run.dt, wind=named.wind, hazard_channels=hazard_channels(flown))
+    return study, sim, {m.mode_id: m for m in flown}
+
+
+def sensitivities(folder: Path | str, keys: list[str] | None = None, max_boundaries: int | None = None
+                  ) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The boundary table (one row per boundary and design number) and the class table
+    (class_derivatives) of the finished study in ``folder``, for the design numbers ``keys``
+    (default: every one the vehicle has a derivative for, parameters_of). ``max_boundaries``:
+    fly only that many boundaries, those with the most fault probability between their two
+    onsets (each side costs a reverse pass as long as the longest side's flight)."""
+    t0 = time.perf_counter()
+    folder = Path(folder)
+    study, sim, modes = set_up(folder)
     own = parameters_of(sim.spec)
     keys = list(own) if keys is None else keys
     for key in keys:
@@ -325,7 +336,7 @@ def sensitivities(folder: Path | str, keys: list[str] | None = None, max_boundar
     b = at_most(boundaries(branches, events, study.outcomes), max_boundaries)
     flyable = b[b.reason == ""].reset_index(drop=True) if len(b) else b
     tangents, mass = design_tangents(sim.spec, sim.params, keys)
-    sides = fly(sim, {m.mode_id: m for m in flown}, branches, events, flyable, tangents) if len(flyable) else {}
+    sides = fly(sim, modes, branches, events, flyable, tangents) if len(flyable) else {}
     table = _table(b, flyable, sides, keys, mass, sim.spec, sim.mission_time_s)
     table.attrs["seconds"] = time.perf_counter() - t0
     return table, class_derivatives(table)
